@@ -1,0 +1,151 @@
+//! Coarse registration on the device: both graphs → edges → triplets → descriptors → node
+//! matches → GNC-TLS on the matched centers → `T_ref_src`.
+//!
+//! Everything lives in a caller-owned [`CoarseWorkspace`] (put it in a `static` on firmware),
+//! so a run needs a few hundred bytes of stack and no heap.
+
+use nalgebra::Point3;
+
+use crate::graph::{EdgeError, Edges, GraphError, LabelClasses, SceneGraph, Triplets};
+use crate::matching::{
+    DescriptorScoreConfig, Descriptors, Match, MatrixError, NodeMatchConfig, ScoreMatrix,
+    TopKError, match_nodes,
+};
+use crate::pose::{Correspondences, GncConfig, GncResult, PoseError, gnc_tls};
+
+/// Settings of every stage, defaults as published.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CoarseConfig {
+    /// Dual softmax + mutual top-k.
+    pub matching: NodeMatchConfig,
+    /// Descriptor distance → score.
+    pub descriptor: DescriptorScoreConfig,
+    /// Robust pose from matched centers (noise bound 0.5 m).
+    pub gnc: GncConfig,
+}
+
+/// Why a coarse registration failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CoarseError {
+    /// A graph could not be copied into the workspace.
+    Graph(GraphError),
+    /// Too many edges for the workspace.
+    Edges(EdgeError),
+    /// The score matrix was refused.
+    Matrix(MatrixError),
+    /// Match extraction failed.
+    TopK(TopKError),
+    /// No pose from the matches.
+    Pose(PoseError),
+}
+
+impl core::fmt::Display for CoarseError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Graph(e) => write!(f, "graph: {e}"),
+            Self::Edges(e) => write!(f, "edges: {e}"),
+            Self::Matrix(e) => write!(f, "scores: {e}"),
+            Self::TopK(e) => write!(f, "matching: {e}"),
+            Self::Pose(e) => write!(f, "pose: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for CoarseError {}
+
+macro_rules! from_error {
+    ($($source:ident => $variant:ident),*) => {$(
+        impl From<$source> for CoarseError {
+            fn from(e: $source) -> Self {
+                Self::$variant(e)
+            }
+        }
+    )*};
+}
+from_error!(GraphError => Graph, EdgeError => Edges, MatrixError => Matrix, TopKError => TopK,
+    PoseError => Pose);
+
+/// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches.
+#[derive(Debug, Clone)]
+pub struct CoarseWorkspace<const N: usize, const M: usize> {
+    graphs: [SceneGraph<N>; 2],
+    edges: [Edges; 2],
+    triplets: [Triplets<N>; 2],
+    scores: ScoreMatrix<N, N>,
+    src_centers: [Point3<f32>; M],
+    ref_centers: [Point3<f32>; M],
+    weights: [f32; M],
+    inliers: [bool; M],
+}
+
+impl<const N: usize, const M: usize> Default for CoarseWorkspace<N, M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// What a coarse registration found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoarseResult<const M: usize> {
+    /// Node matches, as node indices of the source and reference graphs (ceilings dropped).
+    pub matches: heapless::Vec<Match, M>,
+    /// Whether each match is a GNC inlier.
+    pub inliers: heapless::Vec<bool, M>,
+    /// The pose and its inlier statistics.
+    pub pose: GncResult,
+}
+
+impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
+    /// Empty buffers.
+    pub fn new() -> Self {
+        Self {
+            graphs: [SceneGraph::new(), SceneGraph::new()],
+            edges: [Edges::default(), Edges::default()],
+            triplets: [Triplets::new(), Triplets::new()],
+            scores: ScoreMatrix::new(),
+            src_centers: [Point3::origin(); M],
+            ref_centers: [Point3::origin(); M],
+            weights: [0.0; M],
+            inliers: [false; M],
+        }
+    }
+
+    /// The graphs as matched (ceilings dropped): `[source, reference]`.
+    pub fn graphs(&self) -> &[SceneGraph<N>; 2] {
+        &self.graphs
+    }
+
+    /// Registers `src` onto `reference`: estimates `T_ref_src`.
+    pub fn register(
+        &mut self,
+        src: &SceneGraph<N>,
+        reference: &SceneGraph<N>,
+        classes: &LabelClasses,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
+        for (side, graph) in [src, reference].into_iter().enumerate() {
+            self.graphs[side].clone_from(graph);
+            self.graphs[side].drop_labels(&classes.ceiling);
+            self.edges[side] = Edges::build(&self.graphs[side], classes)?;
+            self.triplets[side].fill(&self.graphs[side], &self.edges[side]);
+        }
+        let describe = |side: usize| {
+            Descriptors::compute(&self.graphs[side], &self.edges[side], &self.triplets[side])
+        };
+        let (src_descriptors, ref_descriptors) = (describe(0), describe(1));
+        src_descriptors.scores_against(&ref_descriptors, &config.descriptor, &mut self.scores)?;
+        let matches: heapless::Vec<Match, M> = match_nodes(&mut self.scores, &config.matching)?;
+
+        let count = matches.len();
+        let (src_nodes, ref_nodes) = (self.graphs[0].nodes(), self.graphs[1].nodes());
+        for ((m, p), q) in matches.iter().zip(&mut self.src_centers).zip(&mut self.ref_centers) {
+            // Match indices come from score rows/columns sized by these same graphs.
+            *p = src_nodes.get(usize::from(m.src)).map_or(*p, |n| n.center);
+            *q = ref_nodes.get(usize::from(m.reference)).map_or(*q, |n| n.center);
+        }
+        let pairs = Correspondences::new(&self.src_centers[..count], &self.ref_centers[..count]);
+        let pose = gnc_tls(&pairs, &config.gnc, &mut self.weights, &mut self.inliers)?;
+        let inliers = self.inliers[..count].iter().copied().collect();
+        Ok(CoarseResult { matches, inliers, pose })
+    }
+}

@@ -1,0 +1,144 @@
+//! Triplets (DESIGN §3): for each anchor node `i`, pairs `{j, k}` of its neighbours.
+//!
+//! Of all unordered neighbour pairs, the `K` pairs with the smallest `|e_ij| + |e_ik|` are kept
+//! (ties broken by the two node ids), so firmware and host produce identical triplets; the
+//! published code samples them at random. Each pair is ordered anti-clockwise about z: with
+//! `e_ij = o_j − o_i`, `j` and `k` are swapped when `(e_ij × e_ik)_z < 0`.
+//!
+//! The geometry a triplet exposes — the two 3-D edge lengths and the cosine of the angle between
+//! the xy projections of the edges — is unchanged by any yaw rotation and translation.
+
+use super::{Edges, SceneGraph};
+
+/// Default number of triplets kept per anchor (the published K).
+pub const DEFAULT_TRIPLETS_PER_NODE: usize = 20;
+
+/// The yaw- and translation-invariant geometry of one triplet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TripletGeometry {
+    /// `|o_j − o_i|`, metres.
+    pub d_ij: f32,
+    /// `|o_k − o_i|`, metres.
+    pub d_ik: f32,
+    /// Cosine of the angle between the xy projections of `e_ij` and `e_ik`, in [−1, 1];
+    /// 1 when either projection is shorter than 1 µm (an edge along z).
+    pub cos_xy: f32,
+}
+
+/// One triplet: an anchor and an anti-clockwise ordered pair of its neighbours (node indices).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Triplet {
+    /// Anchor node index `i`.
+    pub anchor: u16,
+    /// First neighbour `j` (the pair turns anti-clockwise from `j` to `k`).
+    pub j: u16,
+    /// Second neighbour `k`.
+    pub k: u16,
+    /// The geometry the encoder embeds.
+    pub geometry: TripletGeometry,
+}
+
+/// The triplets of every node of a graph: at most `K` per node, for at most `N` nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Triplets<const N: usize, const K: usize = DEFAULT_TRIPLETS_PER_NODE> {
+    per_node: [heapless::Vec<Triplet, K>; N],
+    nodes: usize,
+}
+
+impl<const N: usize, const K: usize> Default for Triplets<N, K> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const K: usize> Triplets<N, K> {
+    /// No triplets.
+    pub fn new() -> Self {
+        Self { per_node: core::array::from_fn(|_| heapless::Vec::new()), nodes: 0 }
+    }
+
+    /// Builds the triplets of `graph` over `edges`.
+    pub fn build<const E: usize>(graph: &SceneGraph<N>, edges: &Edges<E>) -> Self {
+        let mut triplets = Self::new();
+        triplets.fill(graph, edges);
+        triplets
+    }
+
+    /// Rebuilds in place (avoids moving the ≈ 26 KB of a 64-node set on a small stack).
+    pub fn fill<const E: usize>(&mut self, graph: &SceneGraph<N>, edges: &Edges<E>) {
+        let nodes = graph.nodes();
+        self.nodes = nodes.len();
+        for (anchor, kept) in self.per_node.iter_mut().enumerate() {
+            kept.clear();
+            if anchor >= nodes.len() {
+                continue;
+            }
+            // (cost, smaller id, larger id, j, k) of the best pairs so far, sorted ascending.
+            let mut best: heapless::Vec<(f32, u16, u16, usize, usize), K> = heapless::Vec::new();
+            // Edges built for another graph may name missing nodes: skip them, never index out.
+            let neighbours = || edges.neighbours(anchor).filter(|&(n, _)| n < nodes.len());
+            for (j, d_ij) in neighbours() {
+                for (k, d_ik) in neighbours().filter(|&(k, _)| k > j) {
+                    let (id_j, id_k) = (nodes[j].id, nodes[k].id);
+                    let key = (d_ij + d_ik, id_j.min(id_k), id_j.max(id_k), j, k);
+                    let worse = |a: &(f32, u16, u16, usize, usize)| {
+                        (a.0, a.1, a.2).partial_cmp(&(key.0, key.1, key.2))
+                            == Some(core::cmp::Ordering::Greater)
+                    };
+                    let at = best.iter().position(worse).unwrap_or(best.len());
+                    if at < K {
+                        if best.is_full() {
+                            best.pop();
+                        }
+                        // Cannot fail: one slot was freed above when full.
+                        let _ = best.insert(at, key);
+                    }
+                }
+            }
+            for &(_, _, _, j, k) in &best {
+                let _ = kept.push(make_triplet(graph, anchor, j, k));
+            }
+        }
+    }
+
+    /// Triplets of node index `i` (empty for nodes with fewer than 2 neighbours).
+    pub fn of(&self, i: usize) -> &[Triplet] {
+        if i < self.nodes { self.per_node.get(i).map_or(&[], |t| t.as_slice()) } else { &[] }
+    }
+
+    /// Number of nodes the set was built for.
+    pub fn node_count(&self) -> usize {
+        self.nodes
+    }
+
+    /// Total number of triplets.
+    pub fn len(&self) -> usize {
+        self.per_node.iter().take(self.nodes).map(|t| t.len()).sum()
+    }
+
+    /// True when no node has a triplet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+fn make_triplet<const N: usize>(graph: &SceneGraph<N>, i: usize, j: usize, k: usize) -> Triplet {
+    let nodes = graph.nodes();
+    let e_ij = nodes[j].center - nodes[i].center;
+    let e_ik = nodes[k].center - nodes[i].center;
+    let cross_z = e_ij.x * e_ik.y - e_ij.y * e_ik.x;
+    let (j, k, e_ij, e_ik) = if cross_z < 0.0 { (k, j, e_ik, e_ij) } else { (j, k, e_ij, e_ik) };
+    let norm_xy = |v: &nalgebra::Vector3<f32>| libm::sqrtf(v.x * v.x + v.y * v.y);
+    let denominator = norm_xy(&e_ij) * norm_xy(&e_ik);
+    let cos_xy = if denominator < 1e-12 {
+        1.0
+    } else {
+        ((e_ij.x * e_ik.x + e_ij.y * e_ik.y) / denominator).clamp(-1.0, 1.0)
+    };
+    Triplet {
+        anchor: i as u16,
+        j: j as u16,
+        k: k as u16,
+        geometry: TripletGeometry { d_ij: e_ij.norm(), d_ik: e_ik.norm(), cos_xy },
+    }
+}

@@ -1,0 +1,134 @@
+//! Graduated non-convexity with the truncated-least-squares cost (GNC-TLS, Yang et al. 2020).
+//!
+//! Starting from the least-squares solution, the surrogate cost is made gradually less convex
+//! (`μ ← 1.4 μ`) while each correspondence's weight moves towards 1 (inlier) or 0 (outlier).
+
+use super::closed_form::solve_weighted;
+use super::{Correspondences, Model, PoseError, Residual, Transform};
+
+/// GNC-TLS settings (published defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GncConfig {
+    /// Largest residual of an inlier, `c̄`, metres (published: 0.5 m for node centers).
+    pub noise_bound: f32,
+    /// Factor applied to μ each iteration.
+    pub mu_factor: f32,
+    /// Most iterations.
+    pub max_iterations: usize,
+    /// Stop when the weighted cost changes by less than this, m².
+    pub cost_tolerance: f32,
+    /// The transform family.
+    pub model: Model,
+    /// How residuals are measured.
+    pub residual: Residual,
+}
+
+impl Default for GncConfig {
+    fn default() -> Self {
+        Self {
+            noise_bound: 0.5,
+            mu_factor: 1.4,
+            max_iterations: 100,
+            cost_tolerance: 1e-6,
+            model: Model::FourDof,
+            residual: Residual::Euclidean,
+        }
+    }
+}
+
+/// What GNC-TLS found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GncResult {
+    /// The estimate of `T_ref_src`.
+    pub transform: Transform,
+    /// Correspondences whose final residual is below the noise bound.
+    pub inlier_count: usize,
+    /// `inlier_count / n`.
+    pub inlier_ratio: f32,
+    /// GNC iterations run (0 when every residual of the first solve was already an inlier).
+    pub iterations: usize,
+    /// True when the cost change fell below the tolerance or every weight became 0 or 1.
+    pub converged: bool,
+}
+
+/// Runs GNC-TLS over `pairs`.
+///
+/// `weights` and `inliers` are caller-owned scratch of at least `pairs.len()` entries; on
+/// return `weights[i]` holds the final GNC weight and `inliers[i]` whether pair `i`'s residual is
+/// below the noise bound.
+pub fn gnc_tls(
+    pairs: &Correspondences<'_>,
+    config: &GncConfig,
+    weights: &mut [f32],
+    inliers: &mut [bool],
+) -> Result<GncResult, PoseError> {
+    pairs.validate()?;
+    let n = pairs.len();
+    let given = weights.len().min(inliers.len());
+    if given < n {
+        return Err(PoseError::ScratchTooSmall { needed: n, given });
+    }
+    let c = config.noise_bound;
+    if !(c.is_finite() && c > 0.0 && config.mu_factor.is_finite() && config.mu_factor > 1.0) {
+        return Err(PoseError::InvalidConfig);
+    }
+    let (weights, inliers) = (&mut weights[..n], &mut inliers[..n]);
+    weights.iter_mut().for_each(|w| *w = 1.0);
+    let mut transform = solve_weighted(config.model, pairs, weights)?;
+    let c2 = c * c;
+    let residual = |t: &Transform, i: usize| config.residual.of(pairs, t, i);
+
+    let max_r2 = (0..n).map(|i| residual(&transform, i)).fold(0.0f32, |m, r| m.max(r * r));
+    let mut iterations = 0;
+    let mut converged = true;
+    if max_r2 > c2 {
+        // μ₀ = c̄² / (2 r²_max − c̄²) makes the surrogate convex over every residual.
+        let mut mu = c2 / (2.0 * max_r2 - c2);
+        let mut previous_cost = f32::INFINITY;
+        converged = false;
+        while iterations < config.max_iterations {
+            iterations += 1;
+            let (upper, lower) = ((mu + 1.0) / mu * c2, mu / (mu + 1.0) * c2);
+            let mut binary = true;
+            for (i, w) in weights.iter_mut().enumerate() {
+                let r = residual(&transform, i);
+                let r2 = r * r;
+                *w = if r2 >= upper {
+                    0.0
+                } else if r2 <= lower {
+                    1.0
+                } else {
+                    binary = false;
+                    (c / r * libm::sqrtf(mu * (mu + 1.0)) - mu).clamp(0.0, 1.0)
+                };
+            }
+            transform = solve_weighted(config.model, pairs, weights)?;
+            let cost: f32 = weights
+                .iter()
+                .enumerate()
+                .map(|(i, w)| {
+                    let r = residual(&transform, i);
+                    w * r * r
+                })
+                .sum();
+            if binary || (cost - previous_cost).abs() < config.cost_tolerance {
+                converged = true;
+                break;
+            }
+            previous_cost = cost;
+            mu *= config.mu_factor;
+        }
+    }
+    let mut inlier_count = 0;
+    for (i, inlier) in inliers.iter_mut().enumerate() {
+        *inlier = residual(&transform, i) < c;
+        inlier_count += usize::from(*inlier);
+    }
+    Ok(GncResult {
+        transform,
+        inlier_count,
+        inlier_ratio: inlier_count as f32 / n as f32,
+        iterations,
+        converged,
+    })
+}

@@ -1,0 +1,103 @@
+//! A small hand-laid office (8 × 6 m) seen by two agents: the fixture of the demo, the
+//! firmware, the benchmarks and the tests, so none of them needs files or a heap.
+//!
+//! The reference agent saw the part of the room with `x > 2 m`, the source agent the part with
+//! `x < 5.6 m`; the overlap holds the middle desks, the meeting table and its chairs. The source
+//! view is renumbered, its centers jittered by up to 3 cm, and expressed in its own map frame,
+//! which [`office_t_ref_src`] maps into the reference frame.
+
+use nalgebra::{Point3, Translation3, Vector3};
+
+use crate::graph::{GraphError, Node, SceneGraph};
+use crate::pose::{Transform, yaw_rotation};
+
+/// Label names of the sample, by label id.
+pub const OFFICE_LABELS: [&str; 13] = [
+    "floor",
+    "wall",
+    "ceiling",
+    "table",
+    "chair",
+    "monitor",
+    "desk",
+    "cabinet",
+    "shelf",
+    "sofa",
+    "lamp",
+    "plant",
+    "trash can",
+];
+
+/// Yaw of the ground-truth `T_ref_src`, radians.
+pub const OFFICE_YAW_RAD: f32 = 0.7;
+/// Translation of the ground-truth `T_ref_src`, metres.
+pub const OFFICE_TRANSLATION_M: [f32; 3] = [2.0, -3.0, 0.1];
+
+/// `(id, label, center, extent)` of every object of the office, in the reference frame.
+const OFFICE: [(u16, u16, [f32; 3], [f32; 3]); 30] = [
+    (1, 0, [4.0, 3.0, 0.0], [8.0, 6.0, 0.05]),
+    (2, 2, [4.0, 3.0, 2.8], [8.0, 6.0, 0.05]),
+    (3, 1, [4.0, 0.0, 1.4], [8.0, 0.1, 2.8]),
+    (4, 1, [4.0, 6.0, 1.4], [8.0, 0.1, 2.8]),
+    (5, 1, [0.0, 3.0, 1.4], [6.0, 0.1, 2.8]),
+    (6, 1, [8.0, 3.0, 1.4], [6.0, 0.1, 2.8]),
+    (10, 6, [1.0, 0.5, 0.37], [1.6, 0.8, 0.75]),
+    (11, 6, [3.0, 0.5, 0.37], [1.6, 0.8, 0.75]),
+    (12, 6, [5.0, 0.5, 0.37], [1.4, 0.7, 0.75]),
+    (20, 5, [1.0, 0.35, 0.98], [0.6, 0.2, 0.45]),
+    (21, 5, [3.2, 0.35, 0.98], [0.55, 0.2, 0.4]),
+    (22, 5, [4.8, 0.4, 0.98], [0.7, 0.2, 0.5]),
+    (30, 4, [1.1, 1.3, 0.45], [0.6, 0.6, 0.9]),
+    (31, 4, [2.8, 1.4, 0.45], [0.55, 0.55, 0.95]),
+    (32, 4, [5.2, 1.2, 0.45], [0.65, 0.6, 1.0]),
+    (40, 3, [4.5, 4.0, 0.37], [2.0, 1.0, 0.75]),
+    (41, 4, [3.3, 4.0, 0.45], [0.5, 0.5, 0.85]),
+    (42, 4, [5.7, 4.1, 0.45], [0.5, 0.5, 0.85]),
+    (43, 4, [4.2, 3.2, 0.45], [0.5, 0.5, 0.85]),
+    (44, 4, [4.9, 4.8, 0.45], [0.5, 0.5, 0.85]),
+    (45, 11, [3.0, 5.6, 0.5], [0.4, 0.4, 0.9]),
+    (50, 7, [7.7, 0.5, 0.6], [0.8, 0.5, 1.2]),
+    (51, 8, [0.25, 4.5, 1.0], [1.2, 0.4, 2.0]),
+    (52, 8, [7.8, 5.0, 1.0], [1.2, 0.4, 2.0]),
+    (53, 7, [2.2, 5.7, 0.45], [0.9, 0.45, 0.9]),
+    (60, 9, [1.5, 5.4, 0.4], [2.0, 0.9, 0.8]),
+    (61, 10, [0.5, 5.6, 0.8], [0.4, 0.4, 1.6]),
+    (62, 11, [7.5, 2.5, 0.5], [0.5, 0.5, 1.0]),
+    (63, 12, [6.5, 0.3, 0.3], [0.3, 0.3, 0.4]),
+    (64, 10, [4.1, 5.7, 0.8], [0.35, 0.35, 1.5]),
+];
+
+/// Id offset of the source agent's renumbered nodes.
+pub const SOURCE_ID_OFFSET: u16 = 100;
+
+/// The ground truth `T_ref_src` of the sample pair.
+pub fn office_t_ref_src() -> Transform {
+    let [x, y, z] = OFFICE_TRANSLATION_M;
+    Transform::from_parts(Translation3::new(x, y, z), yaw_rotation(OFFICE_YAW_RAD))
+}
+
+/// The reference agent's view (objects with `x > 2 m`, plus the room's floor, walls, ceiling).
+pub fn office_reference<const N: usize>() -> Result<SceneGraph<N>, GraphError> {
+    let mut graph = SceneGraph::new();
+    for &(id, label, c, e) in OFFICE.iter().filter(|o| o.1 <= 2 || o.2[0] > 2.0) {
+        graph.push(Node::new(id, label, Point3::from(c), Vector3::from(e)))?;
+    }
+    Ok(graph)
+}
+
+/// The source agent's view (objects with `x < 5.6 m`), renumbered, jittered and expressed in
+/// the source map frame: `p_src = T_ref_src⁻¹ p_ref`.
+pub fn office_source<const N: usize>() -> Result<SceneGraph<N>, GraphError> {
+    let to_source = office_t_ref_src().inverse();
+    let mut graph = SceneGraph::new();
+    for (n, &(id, label, c, e)) in
+        OFFICE.iter().enumerate().filter(|(_, o)| o.1 <= 2 || o.2[0] < 5.6)
+    {
+        // A fixed, deterministic jitter of up to ±3 cm per axis.
+        let jitter = |axis: usize| ((n * 7 + axis * 13) % 7) as f32 * 0.01 - 0.03;
+        let seen = Point3::new(c[0] + jitter(0), c[1] + jitter(1), c[2] + jitter(2) * 0.5);
+        let node = Node::new(id + SOURCE_ID_OFFSET, label, to_source * seen, Vector3::from(e));
+        graph.push(node)?;
+    }
+    Ok(graph)
+}

@@ -1,0 +1,179 @@
+//! Closed-form solvers and GNC-TLS.
+
+mod common;
+
+use common::*;
+use proptest::prelude::*;
+use sgreg_core::pose::{
+    Correspondences, GncConfig, Model, PoseError, Residual, gnc_tls, solve_weighted,
+};
+use sgreg_core::{Matrix3, Point3};
+
+fn apply(t: &sgreg_core::pose::Transform, points: &[Point3<f32>]) -> Vec<Point3<f32>> {
+    points.iter().map(|p| t * p).collect()
+}
+
+proptest! {
+    #![proptest_config(config(128))]
+
+    #[test]
+    fn se3_recovers_noise_free_transforms(t in any_se3(), src in room_points(20)) {
+        let reference = apply(&t, &src);
+        let estimate = solve_weighted(Model::Se3, &Correspondences::new(&src, &reference), &[1.0; 20]).unwrap();
+        prop_assert!(rotation_error_deg(&estimate, &t) < 1e-3, "{}", rotation_error_deg(&estimate, &t));
+        prop_assert!(translation_error_m(&estimate, &t) < 1e-4, "{}", translation_error_m(&estimate, &t));
+    }
+
+    #[test]
+    fn four_dof_recovers_noise_free_transforms(t in any_four_dof(), src in room_points(20)) {
+        let reference = apply(&t, &src);
+        let estimate = solve_weighted(Model::FourDof, &Correspondences::new(&src, &reference), &[1.0; 20]).unwrap();
+        prop_assert!(rotation_error_deg(&estimate, &t) < 1e-3);
+        prop_assert!(translation_error_m(&estimate, &t) < 1e-4);
+    }
+
+    #[test]
+    fn gnc_survives_70_percent_outliers(
+        t in any_four_dof(),
+        src in room_points(100),
+        noise in prop::collection::vec((-1f32..1.0, -1f32..1.0, -1f32..1.0), 100),
+        outliers in room_points(70),
+        se3 in any::<bool>(),
+    ) {
+        // 30 inliers with 2 cm noise, 70 reference points uniform in the 10 m room.
+        let mut reference = apply(&t, &src);
+        for (q, n) in reference.iter_mut().zip(&noise).take(30) {
+            *q += sgreg_core::Vector3::new(n.0, n.1, n.2) * 0.02;
+        }
+        let room_in_ref = apply(&t, &outliers);
+        reference[30..].copy_from_slice(&room_in_ref);
+        let model = if se3 { Model::Se3 } else { Model::FourDof };
+        let config = GncConfig { noise_bound: 0.1, model, ..GncConfig::default() };
+        let (mut w, mut inl) = ([0.0; 100], [false; 100]);
+        let result = gnc_tls(&Correspondences::new(&src, &reference), &config, &mut w, &mut inl).unwrap();
+        prop_assert!(rotation_error_deg(&result.transform, &t) < 1.0, "rre {}", rotation_error_deg(&result.transform, &t));
+        prop_assert!(translation_error_m(&result.transform, &t) < 0.05, "rte {}", translation_error_m(&result.transform, &t));
+        prop_assert!(inl[..30].iter().all(|&b| b));
+    }
+}
+
+#[test]
+fn reflection_is_never_returned() {
+    // A planar mirror-symmetric set: the unconstrained SVD solution would be a reflection.
+    let src = [
+        Point3::new(0.0, 0.0, 0.0),
+        Point3::new(1.0, 0.0, 0.0),
+        Point3::new(0.0, 1.0, 0.0),
+        Point3::new(1.0, 1.0, 0.1),
+    ];
+    let reference: Vec<_> = src.iter().map(|p| Point3::new(p.x, p.y, -p.z)).collect();
+    let t = solve_weighted(Model::Se3, &Correspondences::new(&src, &reference), &[1.0; 4]).unwrap();
+    assert!((t.rotation.matrix().determinant() - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn too_few_and_zero_weights_are_typed_errors() {
+    let p = [Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)];
+    let pairs = Correspondences::new(&p[..2], &p[..2]);
+    assert_eq!(
+        solve_weighted(Model::Se3, &pairs, &[1.0; 2]),
+        Err(PoseError::TooFewCorrespondences { usable: 2 })
+    );
+    let pairs = Correspondences::new(&p, &p);
+    assert_eq!(
+        solve_weighted(Model::FourDof, &pairs, &[1.0, 0.0, 1.0]),
+        Err(PoseError::TooFewCorrespondences { usable: 2 })
+    );
+    assert_eq!(
+        solve_weighted(Model::FourDof, &pairs, &[1.0, -1.0, 1.0]),
+        Err(PoseError::NonFinite { index: 1 })
+    );
+    assert_eq!(
+        solve_weighted(Model::FourDof, &pairs, &[1.0; 2]),
+        Err(PoseError::LengthMismatch { src: 3, reference: 2 })
+    );
+}
+
+#[test]
+fn collinear_points_are_degenerate() {
+    let line: Vec<_> = (0..10).map(|i| Point3::new(i as f32 * 0.5, i as f32 * 0.25, 1.0)).collect();
+    let pairs = Correspondences::new(&line, &line);
+    assert_eq!(solve_weighted(Model::Se3, &pairs, &[1.0; 10]), Err(PoseError::Degenerate));
+    // A horizontal line still fixes yaw; a vertical one does not.
+    assert!(solve_weighted(Model::FourDof, &pairs, &[1.0; 10]).is_ok());
+    let vertical: Vec<_> = (0..10).map(|i| Point3::new(2.0, 3.0, i as f32)).collect();
+    let pairs = Correspondences::new(&vertical, &vertical);
+    assert_eq!(solve_weighted(Model::FourDof, &pairs, &[1.0; 10]), Err(PoseError::Degenerate));
+}
+
+#[test]
+fn non_finite_input_is_rejected() {
+    let mut p =
+        vec![Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)];
+    let q = p.clone();
+    p[2].y = f32::NAN;
+    let (mut w, mut i) = ([0.0; 3], [false; 3]);
+    assert_eq!(
+        gnc_tls(&Correspondences::new(&p, &q), &GncConfig::default(), &mut w, &mut i),
+        Err(PoseError::NonFinite { index: 2 })
+    );
+    p[2].y = 1.0;
+    let bad = GncConfig { noise_bound: f32::NAN, ..GncConfig::default() };
+    assert_eq!(
+        gnc_tls(&Correspondences::new(&p, &q), &bad, &mut w, &mut i),
+        Err(PoseError::InvalidConfig)
+    );
+    assert_eq!(
+        gnc_tls(&Correspondences::new(&p, &q), &GncConfig::default(), &mut w[..2], &mut i),
+        Err(PoseError::ScratchTooSmall { needed: 3, given: 2 })
+    );
+}
+
+#[test]
+fn gnc_reports_inlier_mask_and_ratio() {
+    let t = four_dof(0.4, [1.0, 2.0, 0.0]);
+    let src: Vec<_> = (0..10)
+        .map(|i| Point3::new((i * 37 % 10) as f32, (i * 53 % 7) as f32, (i % 3) as f32))
+        .collect();
+    let mut reference = apply(&t, &src);
+    reference[9] += sgreg_core::Vector3::new(5.0, 0.0, 0.0);
+    reference[8] += sgreg_core::Vector3::new(0.0, -4.0, 1.0);
+    let (mut w, mut inl) = ([0.0; 10], [false; 10]);
+    let r =
+        gnc_tls(&Correspondences::new(&src, &reference), &GncConfig::default(), &mut w, &mut inl)
+            .unwrap();
+    assert_eq!(r.inlier_count, 8);
+    assert!((r.inlier_ratio - 0.8).abs() < 1e-6);
+    assert_eq!(&inl[8..], &[false, false]);
+    assert!(r.converged);
+    assert!(translation_error_m(&r.transform, &t) < 1e-3);
+}
+
+#[test]
+fn mahalanobis_forgives_error_along_an_elongated_object() {
+    // The last pair is off by 0.5 m along x: an outlier for a 0.35 m Euclidean bound, but both
+    // nodes are ≈ 4 m long along x, so the shape-normalised distance (≈ 0.29 m) is an inlier.
+    let t = four_dof(0.3, [1.0, 0.0, 0.0]);
+    let mut src: Vec<_> = (0..8)
+        .map(|i| Point3::new((i % 4) as f32 * 2.0, (i / 4) as f32 * 3.0, (i % 3) as f32))
+        .collect();
+    src.push(Point3::new(3.0, 1.5, 1.0));
+    let mut reference = apply(&t, &src);
+    reference[8] += t.rotation * sgreg_core::Vector3::new(0.5, 0.0, 0.0);
+    let small = Matrix3::from_diagonal(&sgreg_core::Vector3::new(0.01, 0.01, 0.01));
+    let long = Matrix3::from_diagonal(&sgreg_core::Vector3::new(1.3, 0.01, 0.01));
+    let long_in_ref = t.rotation.matrix() * long * t.rotation.matrix().transpose();
+    let mut covs_src = [small; 9];
+    let mut covs_ref = [small; 9];
+    covs_src[8] = long;
+    covs_ref[8] = long_in_ref;
+    let mut pairs = Correspondences::new(&src, &reference);
+    let (mut w, mut inl) = ([0.0; 9], [false; 9]);
+    let euclid = GncConfig { noise_bound: 0.35, ..GncConfig::default() };
+    gnc_tls(&pairs, &euclid, &mut w, &mut inl).unwrap();
+    assert!(!inl[8] && inl[..8].iter().all(|&b| b));
+    pairs.covariances = Some((&covs_src, &covs_ref));
+    let maha = GncConfig { residual: Residual::Mahalanobis, ..euclid };
+    gnc_tls(&pairs, &maha, &mut w, &mut inl).unwrap();
+    assert!(inl.iter().all(|&b| b));
+}

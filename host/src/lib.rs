@@ -1,0 +1,7 @@
+//! `sgreg-host`: everything around the core that needs `std` — metrics, the demo and, as the
+//! project grows, readers, benchmarks, training and the dense pipeline. The host calls the core;
+//! it never re-implements it.
+#![forbid(unsafe_code)]
+
+pub mod demo;
+pub mod metrics;
