@@ -23,6 +23,7 @@
 pub mod coarse;
 pub mod graph;
 pub mod matching;
+pub mod math;
 pub mod pose;
 pub mod sample;
 

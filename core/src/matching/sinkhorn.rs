@@ -7,6 +7,7 @@
 
 use super::scores::{MatrixError, ScoreMatrix};
 use super::softmax::column_logsumexp_offset;
+use crate::math::{exp, sum_exp_offset};
 
 /// Sinkhorn settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,8 +65,7 @@ pub fn log_sinkhorn<const R: usize, const C: usize>(
             *v_c = log_nu(c) - col_lse[c];
         }
     }
-    for r in 0..=m {
-        let u_r = u[r];
+    for (r, &u_r) in u.iter().enumerate().take(m + 1) {
         for (value, v_c) in scores.row_mut(r).iter_mut().zip(&v[..=n]) {
             *value += u_r + v_c - norm;
         }
@@ -82,7 +82,7 @@ pub fn sinkhorn_assignment<const R: usize, const C: usize>(
     let (m, n) = (scores.rows(), scores.cols());
     log_sinkhorn(scores, config)?;
     scores.truncate(m, n);
-    scores.map_in_place(libm::expf);
+    scores.map_in_place(exp);
     Ok(())
 }
 
@@ -93,6 +93,5 @@ fn logsumexp_plus(row: &[f32], offset: &[f32]) -> f32 {
     if !max.is_finite() {
         return max;
     }
-    let sum: f32 = row.iter().zip(offset).map(|(a, b)| libm::expf(a + b - max)).sum();
-    max + libm::logf(sum)
+    max + libm::logf(sum_exp_offset(row, offset, max))
 }

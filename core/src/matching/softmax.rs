@@ -1,6 +1,7 @@
 //! Dual softmax (DESIGN §4): `A = softmax_row(S) ⊙ softmax_col(S)`.
 
 use super::scores::{MatrixError, ScoreMatrix};
+use crate::math::{exp, sum_exp};
 
 /// Replaces the scores `S` by the dual-softmax assignment `A_ij = P_row(i, j) · P_col(i, j)`,
 /// the product of the row-wise and column-wise softmax probabilities, each in [0, 1].
@@ -20,7 +21,7 @@ pub fn dual_softmax<const R: usize, const C: usize>(
         let row = scores.row_mut(r);
         let row_lse = logsumexp(row);
         for (v, lse_c) in row.iter_mut().zip(&col_lse[..cols]) {
-            *v = libm::expf(*v - row_lse) * libm::expf(*v - lse_c);
+            *v = exp(*v - row_lse) * exp(*v - lse_c);
         }
     }
     Ok(())
@@ -32,8 +33,7 @@ pub(crate) fn logsumexp(values: &[f32]) -> f32 {
     if !max.is_finite() {
         return max;
     }
-    let sum: f32 = values.iter().map(|&v| libm::expf(v - max)).sum();
-    max + libm::logf(sum)
+    max + libm::logf(sum_exp(values, max))
 }
 
 /// Per column `log Σ_rows exp(S + offset_row)` of the active block into `out` (len = cols),
@@ -54,7 +54,7 @@ pub(crate) fn column_logsumexp_offset<const R: usize, const C: usize>(
     for (r, row) in scores.active_rows().enumerate() {
         let offset = row_offset(r);
         for ((s, &v), &m) in sums.iter_mut().zip(row).zip(out.iter()) {
-            *s += libm::expf(v + offset - m);
+            *s += exp(v + offset - m);
         }
     }
     for (m, &s) in out.iter_mut().zip(&sums) {

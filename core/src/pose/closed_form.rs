@@ -82,7 +82,7 @@ fn rotation_from_cross_covariance(h: &Matrix3<f32>) -> Result<Rotation3<f32>, Po
         }
     }
     sorted.sort_unstable_by(|a, b| b.total_cmp(a));
-    if !(sorted[0] > 0.0) || sorted[1] <= COLLINEAR_RATIO * sorted[0] {
+    if sorted[0].is_nan() || sorted[0] <= 0.0 || sorted[1] <= COLLINEAR_RATIO * sorted[0] {
         return Err(PoseError::Degenerate);
     }
     let v = v_t.transpose();

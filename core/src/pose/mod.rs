@@ -29,6 +29,9 @@ pub enum Model {
     Se3,
 }
 
+/// Per-pair point covariances `(Σ_src in the source frame, Σ_ref in the reference frame)`, m².
+pub type CovariancePairs<'a> = (&'a [Matrix3<f32>], &'a [Matrix3<f32>]);
+
 /// Paired points, and optionally their point covariances, for the pose solvers.
 #[derive(Debug, Clone, Copy)]
 pub struct Correspondences<'a> {
@@ -36,8 +39,8 @@ pub struct Correspondences<'a> {
     pub src: &'a [Point3<f32>],
     /// Reference points, metres, reference frame; `reference[i]` pairs with `src[i]`.
     pub reference: &'a [Point3<f32>],
-    /// Per-pair covariances `(Σ_src in the source frame, Σ_ref)`, m², for Mahalanobis residuals.
-    pub covariances: Option<(&'a [Matrix3<f32>], &'a [Matrix3<f32>])>,
+    /// Per-pair covariances for Mahalanobis residuals.
+    pub covariances: Option<CovariancePairs<'a>>,
 }
 
 impl<'a> Correspondences<'a> {

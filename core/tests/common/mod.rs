@@ -41,7 +41,7 @@ pub fn four_dof(yaw: f32, t: [f32; 3]) -> Transform {
 }
 
 pub fn any_four_dof() -> impl Strategy<Value = Transform> {
-    (-3.14f32..3.14, -10f32..10.0, -10f32..10.0, -1f32..1.0)
+    (-std::f32::consts::PI..std::f32::consts::PI, -10f32..10.0, -10f32..10.0, -1f32..1.0)
         .prop_map(|(yaw, x, y, z)| four_dof(yaw, [x, y, z]))
 }
 

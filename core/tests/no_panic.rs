@@ -1,0 +1,91 @@
+//! Untrusted input never panics the core: arbitrary bytes as floats (NaN, ∞, subnormals,
+//! huge values) through every entry point give a value or a typed error.
+
+mod common;
+
+use common::config;
+use proptest::prelude::*;
+use sgreg_core::graph::{ClassNames, Edges, LabelClasses, Node, SceneGraph, Triplets};
+use sgreg_core::matching::{
+    DescriptorScoreConfig, Descriptors, Match, NodeMatchConfig, ScoreMatrix, SinkhornConfig,
+    match_nodes, mutual_top_k, sinkhorn_assignment,
+};
+use sgreg_core::pose::{Correspondences, GncConfig, Model, gnc_tls, solve_weighted};
+use sgreg_core::{Matrix3, Point3, Vector3};
+
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![any::<u32>().prop_map(f32::from_bits), -20f32..20.0]
+}
+
+fn any_node() -> impl Strategy<Value = Node> {
+    (
+        any::<u16>(),
+        0u16..4,
+        [any_f32(), any_f32(), any_f32()],
+        [any_f32(), any_f32(), any_f32()],
+        any::<bool>(),
+        any_f32(),
+    )
+        .prop_map(|(id, label, c, e, cov, s)| Node {
+            id,
+            label,
+            center: Point3::from(c),
+            extent: Vector3::from(e),
+            covariance: cov.then(|| Matrix3::from_diagonal_element(s)),
+        })
+}
+
+proptest! {
+    #![proptest_config(config(256))]
+
+    #[test]
+    fn graph_edges_triplets_descriptors(nodes in prop::collection::vec(any_node(), 0..40)) {
+        let classes = LabelClasses::from_vocabulary(&["floor", "wall", "ceiling"], &ClassNames::DEFAULT);
+        let mut graph = SceneGraph::<32>::new();
+        for n in nodes {
+            let _ = graph.push(n);
+        }
+        if let Ok(edges) = Edges::<128>::build(&graph, &classes) {
+            let triplets = Triplets::<32>::build(&graph, &edges);
+            let d = Descriptors::compute(&graph, &edges, &triplets);
+            let mut scores = ScoreMatrix::<32, 32>::new();
+            if d.scores_against(&d, &DescriptorScoreConfig::default(), &mut scores).is_ok() {
+                let _ = match_nodes::<32, 32, 96>(&mut scores, &NodeMatchConfig::default());
+            }
+        }
+    }
+
+    #[test]
+    fn edges_of_another_graph(n in 0usize..10) {
+        // Triplets built from edges that name nodes the graph does not have.
+        let big: Vec<Node> = (0..10).map(|i| Node::new(i, 3, Point3::new(f32::from(i) * 0.3, 0.0, 0.0), Vector3::new(1.0, 1.0, 1.0))).collect();
+        let small = SceneGraph::<16>::from_nodes(&big[..n]).unwrap();
+        let edges = Edges::<64>::build(&SceneGraph::<16>::from_nodes(&big).unwrap(), &LabelClasses::default()).unwrap();
+        let triplets = Triplets::<16>::build(&small, &edges);
+        let _ = Descriptors::compute(&small, &edges, &triplets);
+    }
+
+    #[test]
+    fn matrices(values in prop::collection::vec(any_f32(), 1..100), cols in 1usize..10, dustbin in any_f32(), k in 0usize..20) {
+        let rows = values.len().div_ceil(cols);
+        let mut m = ScoreMatrix::<12, 12>::new();
+        if m.resize(rows, cols).is_ok() {
+            m.fill_with(|r, c| values.get(r * cols + c).copied().unwrap_or(0.0));
+            let _ = mutual_top_k::<12, 12, 8>(&m, k, 0.1);
+            let _ = sinkhorn_assignment(&mut m, &SinkhornConfig { dustbin_score: dustbin, iterations: 5 });
+            let _: Result<heapless::Vec<Match, 64>, _> = mutual_top_k(&m, k, 0.05);
+        }
+    }
+
+    #[test]
+    fn pose(points in prop::collection::vec([any_f32(), any_f32(), any_f32(), any_f32(), any_f32(), any_f32(), any_f32()], 0..30), bound in any_f32(), se3 in any::<bool>()) {
+        let src: Vec<_> = points.iter().map(|p| Point3::new(p[0], p[1], p[2])).collect();
+        let reference: Vec<_> = points.iter().map(|p| Point3::new(p[3], p[4], p[5])).collect();
+        let weights: Vec<_> = points.iter().map(|p| p[6]).collect();
+        let model = if se3 { Model::Se3 } else { Model::FourDof };
+        let pairs = Correspondences::new(&src, &reference);
+        let _ = solve_weighted(model, &pairs, &weights);
+        let (mut w, mut inl) = ([0.0; 30], [false; 30]);
+        let _ = gnc_tls(&pairs, &GncConfig { noise_bound: bound, model, ..GncConfig::default() }, &mut w, &mut inl);
+    }
+}
