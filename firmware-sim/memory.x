@@ -1,0 +1,7 @@
+/* Arm MPS2+ AN386 (Cortex-M4F), as emulated by qemu-system-arm -machine mps2-an386:
+   4 MiB of code memory at 0x0, 4 MiB of SRAM at 0x20000000. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

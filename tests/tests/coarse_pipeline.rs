@@ -1,0 +1,31 @@
+//! The coarse pipeline across crates: the host's demo and the core at another capacity compute
+//! the same registration, bit for bit.
+
+use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
+use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
+use sgreg_core::sample::{OFFICE_LABELS, office_reference, office_source};
+
+fn core_estimate<const N: usize, const M: usize>() -> sgreg_core::pose::Transform {
+    let classes = LabelClasses::from_vocabulary(&OFFICE_LABELS, &ClassNames::DEFAULT);
+    let (src, reference): (SceneGraph<N>, SceneGraph<N>) =
+        (office_source().unwrap(), office_reference().unwrap());
+    let mut workspace = Box::new(CoarseWorkspace::<N, M>::new());
+    workspace.register(&src, &reference, &classes, &CoarseConfig::default()).unwrap().pose.transform
+}
+
+#[test]
+fn capacity_does_not_change_the_answer() {
+    let small = core_estimate::<32, 96>();
+    let large = core_estimate::<128, 384>();
+    assert_eq!(small, large);
+}
+
+#[test]
+fn the_host_demo_reports_what_the_core_computes() {
+    let report = sgreg_host::demo::run().unwrap();
+    assert_eq!(report.estimate, core_estimate::<32, 96>());
+    assert!(report.success(), "RRE {} RTE {}", report.rre_deg, report.rte_m);
+    let json = report.to_json();
+    assert_eq!(json["success"], true);
+    assert_eq!(json["matches"].as_array().unwrap().len(), report.matches.len());
+}
