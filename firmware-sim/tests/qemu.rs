@@ -21,7 +21,14 @@ fn firmware_under_qemu_matches_the_host_bit_for_bit() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let build = Command::new(cargo)
         .current_dir(&root)
-        .args(["build", "--release", "-p", "sgreg-firmware-sim", "--target", "thumbv7em-none-eabihf"])
+        .args([
+            "build",
+            "--release",
+            "-p",
+            "sgreg-firmware-sim",
+            "--target",
+            "thumbv7em-none-eabihf",
+        ])
         .arg("--target-dir")
         .arg(&target_dir)
         .status()
@@ -38,7 +45,8 @@ fn firmware_under_qemu_matches_the_host_bit_for_bit() {
     assert!(qemu.status.success(), "firmware exited with {:?}", qemu.status);
     let host = Command::new(env!("CARGO_BIN_EXE_sgreg-firmware-sim")).output().expect("host run");
     assert!(host.status.success());
-    let (on_mcu, on_host) = (String::from_utf8_lossy(&qemu.stdout), String::from_utf8_lossy(&host.stdout));
+    let (on_mcu, on_host) =
+        (String::from_utf8_lossy(&qemu.stdout), String::from_utf8_lossy(&host.stdout));
     assert!(on_mcu.contains("pose_bits"), "firmware printed: {on_mcu}");
     assert_eq!(on_mcu, on_host);
 }

@@ -68,7 +68,9 @@ impl DemoReport {
     pub fn to_json(&self) -> serde_json::Value {
         let pose = |t: &Transform| {
             let m = t.to_homogeneous();
-            serde_json::json!((0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect::<Vec<_>>())
+            serde_json::json!(
+                (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect::<Vec<_>>()
+            )
         };
         serde_json::json!({
             "nodes": self.nodes, "edges": self.edges, "triplets": self.triplets,
@@ -142,16 +144,32 @@ pub fn render(report: &DemoReport) -> String {
     let mut out = String::new();
     let [s, r] = report.nodes;
     let _ = writeln!(out, "sgreg demo — coarse registration of the sample office (8 × 6 m)");
-    let _ = writeln!(out, "  source view    {s:>3} nodes {:>4} edges {:>5} triplets", report.edges[0], report.triplets[0]);
-    let _ = writeln!(out, "  reference view {r:>3} nodes {:>4} edges {:>5} triplets", report.edges[1], report.triplets[1]);
+    let _ = writeln!(
+        out,
+        "  source view    {s:>3} nodes {:>4} edges {:>5} triplets",
+        report.edges[0], report.triplets[0]
+    );
+    let _ = writeln!(
+        out,
+        "  reference view {r:>3} nodes {:>4} edges {:>5} triplets",
+        report.edges[1], report.triplets[1]
+    );
     let correct = report.matches.iter().filter(|m| m.correct).count();
-    let _ = writeln!(out, "  node matches   {} ({} correct by ground truth)", report.matches.len(), correct);
+    let _ = writeln!(
+        out,
+        "  node matches   {} ({} correct by ground truth)",
+        report.matches.len(),
+        correct
+    );
     let _ = writeln!(out, "    src  ref  label        conf   gnc      truth");
     for m in &report.matches {
         let _ = writeln!(
             out,
             "    {:>3}  {:>3}  {:<11} {:>5.3}  {:<7}  {}",
-            m.src_id, m.ref_id, m.label, m.confidence,
+            m.src_id,
+            m.ref_id,
+            m.label,
+            m.confidence,
             if m.inlier { "inlier" } else { "outlier" },
             if m.correct { "✓" } else { "✗" },
         );
@@ -162,15 +180,37 @@ pub fn render(report: &DemoReport) -> String {
     };
     let v = |t: &Transform| t.translation.vector;
     let (e, g) = (&report.estimate, &report.truth);
-    let _ = writeln!(out, "  T_ref_src      yaw {:>7.2}°  t = ({:.3}, {:.3}, {:.3}) m", yaw(e), v(e).x, v(e).y, v(e).z);
-    let _ = writeln!(out, "  ground truth   yaw {:>7.2}°  t = ({:.3}, {:.3}, {:.3}) m", yaw(g), v(g).x, v(g).y, v(g).z);
-    let _ = writeln!(out, "  GNC            {} iterations, inlier ratio {:.2}", report.gnc_iterations, report.inlier_ratio);
+    let _ = writeln!(
+        out,
+        "  T_ref_src      yaw {:>7.2}°  t = ({:.3}, {:.3}, {:.3}) m",
+        yaw(e),
+        v(e).x,
+        v(e).y,
+        v(e).z
+    );
+    let _ = writeln!(
+        out,
+        "  ground truth   yaw {:>7.2}°  t = ({:.3}, {:.3}, {:.3}) m",
+        yaw(g),
+        v(g).x,
+        v(g).y,
+        v(g).z
+    );
+    let _ = writeln!(
+        out,
+        "  GNC            {} iterations, inlier ratio {:.2}",
+        report.gnc_iterations, report.inlier_ratio
+    );
     let _ = writeln!(
         out,
         "  error          RRE {:.3}°  RTE {:.3} m  → {}",
         report.rre_deg,
         report.rte_m,
-        if report.success() { "success (RRE < 5°, RTE < 0.2 m)" } else { "FAILED (needs RRE < 5°, RTE < 0.2 m)" }
+        if report.success() {
+            "success (RRE < 5°, RTE < 0.2 m)"
+        } else {
+            "FAILED (needs RRE < 5°, RTE < 0.2 m)"
+        }
     );
     out
 }
