@@ -115,7 +115,8 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         &self.graphs
     }
 
-    /// Registers `src` onto `reference`: estimates `T_ref_src`.
+    /// Registers `src` onto `reference`: estimates `T_ref_src`. Runs [`Self::prepare`],
+    /// [`Self::match_nodes`] and [`Self::solve`] in turn.
     pub fn register(
         &mut self,
         src: &SceneGraph<N>,
@@ -123,19 +124,46 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         classes: &LabelClasses,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
+        self.prepare(src, reference, classes)?;
+        let matches = self.match_nodes(config)?;
+        self.solve(matches, config)
+    }
+
+    /// Stage 1: copies both graphs (ceilings dropped) and builds their edges and triplets.
+    pub fn prepare(
+        &mut self,
+        src: &SceneGraph<N>,
+        reference: &SceneGraph<N>,
+        classes: &LabelClasses,
+    ) -> Result<(), CoarseError> {
         for (side, graph) in [src, reference].into_iter().enumerate() {
             self.graphs[side].clone_from(graph);
             self.graphs[side].drop_labels(&classes.ceiling);
             self.edges[side] = Edges::build(&self.graphs[side], classes)?;
             self.triplets[side].fill(&self.graphs[side], &self.edges[side]);
         }
+        Ok(())
+    }
+
+    /// Stage 2: node descriptors, scores, dual softmax and mutual top-k.
+    pub fn match_nodes(
+        &mut self,
+        config: &CoarseConfig,
+    ) -> Result<heapless::Vec<Match, M>, CoarseError> {
         let describe = |side: usize| {
             Descriptors::compute(&self.graphs[side], &self.edges[side], &self.triplets[side])
         };
         let (src_descriptors, ref_descriptors) = (describe(0), describe(1));
         src_descriptors.scores_against(&ref_descriptors, &config.descriptor, &mut self.scores)?;
-        let matches: heapless::Vec<Match, M> = match_nodes(&mut self.scores, &config.matching)?;
+        Ok(match_nodes(&mut self.scores, &config.matching)?)
+    }
 
+    /// Stage 3: GNC-TLS on the centers of the matched nodes.
+    pub fn solve(
+        &mut self,
+        matches: heapless::Vec<Match, M>,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
         let count = matches.len();
         let (src_nodes, ref_nodes) = (self.graphs[0].nodes(), self.graphs[1].nodes());
         for ((m, p), q) in matches.iter().zip(&mut self.src_centers).zip(&mut self.ref_centers) {
@@ -147,5 +175,15 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         let pose = gnc_tls(&pairs, &config.gnc, &mut self.weights, &mut self.inliers)?;
         let inliers = self.inliers[..count].iter().copied().collect();
         Ok(CoarseResult { matches, inliers, pose })
+    }
+
+    /// Edges of `[source, reference]` as prepared.
+    pub fn edges(&self) -> &[Edges; 2] {
+        &self.edges
+    }
+
+    /// Triplets of `[source, reference]` as prepared.
+    pub fn triplets(&self) -> &[Triplets<N>; 2] {
+        &self.triplets
     }
 }

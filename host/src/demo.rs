@@ -3,13 +3,13 @@
 
 use anyhow::{Context, Result};
 use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
-use sgreg_core::graph::{ClassNames, Edges, LabelClasses, SceneGraph, Triplets};
+use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
 use sgreg_core::pose::Transform;
 use sgreg_core::sample::{
     OFFICE_LABELS, SOURCE_ID_OFFSET, office_reference, office_source, office_t_ref_src,
 };
 
-use crate::metrics::{is_success, rre_deg, rte_m};
+use crate::metrics::{is_success, rre_deg, rte_m, to_f64};
 
 /// Node capacity used by the demo (the device default).
 const NODES: usize = 64;
@@ -97,13 +97,12 @@ pub fn run() -> Result<DemoReport> {
         .map_err(|e| anyhow::anyhow!("coarse registration failed: {e}"))?;
 
     let graphs = workspace.graphs();
-    let mut counts = ([0; 2], [0; 2], [0; 2]);
-    for (side, graph) in graphs.iter().enumerate() {
-        let edges: Edges = Edges::build(graph, &classes).context("counting edges")?;
-        counts.0[side] = graph.len();
-        counts.1[side] = edges.len();
-        counts.2[side] = Triplets::<NODES>::build(graph, &edges).len();
-    }
+    let (edges, triplets) = (workspace.edges(), workspace.triplets());
+    let counts = (
+        [graphs[0].len(), graphs[1].len()],
+        [edges[0].len(), edges[1].len()],
+        [triplets[0].len(), triplets[1].len()],
+    );
     let [src_graph, ref_graph] = graphs;
     let matches = result
         .matches
@@ -133,8 +132,8 @@ pub fn run() -> Result<DemoReport> {
         truth,
         inlier_ratio: result.pose.inlier_ratio,
         gnc_iterations: result.pose.iterations,
-        rre_deg: rre_deg(&estimate, &truth),
-        rte_m: rte_m(&estimate, &truth),
+        rre_deg: rre_deg(&to_f64(&estimate), &to_f64(&truth)),
+        rte_m: rte_m(&to_f64(&estimate), &to_f64(&truth)),
     })
 }
 

@@ -3,5 +3,9 @@
 //! it never re-implements it.
 #![forbid(unsafe_code)]
 
+pub mod bench;
 pub mod demo;
+pub mod io;
+pub mod labels;
 pub mod metrics;
+pub mod scene;

@@ -27,6 +27,23 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },
+    /// Register every pair of a pair set and report NR, NP, IR, PIR, RR, FAR, median RTE/RRE
+    /// of successes (per pair kind and overall) and per-stage timing.
+    ///
+    /// PAIRSET is a folder with pairs.txt, gt/ and scenes/ (the interchange layout), a pair
+    /// folder with src/, ref/ and T_ref_src.txt, or a folder of pair folders. Scenes may be in
+    /// the interchange layout or FM-Fusion's. Until the learned encoder lands, the registration
+    /// is the core's training-free baseline (descriptor + dual softmax + GNC on centers).
+    Bench {
+        /// The pair set folder.
+        pairset: PathBuf,
+        /// Coarse (node matches → pose) or dense (adds point matching).
+        #[arg(long, value_enum, default_value = "coarse")]
+        mode: sgreg_host::bench::Mode,
+        /// Also write the report as JSON to this file ("-" for standard output only).
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -54,6 +71,32 @@ fn run() -> Result<ExitCode> {
                 None => print!("{}", sgreg_host::demo::render(&report)),
             }
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+        }
+        Command::Bench { pairset, mode, json } => {
+            let set = sgreg_host::io::PairSet::open(&pairset)
+                .with_context(|| format!("opening pair set {}", pairset.display()))?;
+            let bar = indicatif::ProgressBar::new(set.pairs.len() as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs  {msg}")
+                    .expect("valid template"),
+            );
+            let results = sgreg_host::bench::run(&set, mode, |r| {
+                bar.set_message(format!("{}-{}", r.src, r.reference));
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            let json_report = sgreg_host::bench::to_json(&results);
+            match json.as_deref() {
+                Some(path) if path.as_os_str() == "-" => println!("{json_report:#}"),
+                Some(path) => {
+                    print!("{}", sgreg_host::bench::render(&results));
+                    let text = serde_json::to_string_pretty(&json_report)?;
+                    std::fs::write(path, text + "\n")
+                        .with_context(|| format!("writing {}", path.display()))?;
+                }
+                None => print!("{}", sgreg_host::bench::render(&results)),
+            }
+            Ok(ExitCode::SUCCESS)
         }
     }
 }

@@ -1,0 +1,140 @@
+//! A scene graph as read from disk: nodes with their text labels and points, in one agent's map
+//! frame (metres). Converted into the core's fixed-capacity [`SceneGraph`] for registration.
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use sgreg_core::graph::{GraphError, Node, SceneGraph};
+
+use crate::labels::{LabelVocabulary, VocabularyFull};
+
+/// One object instance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneNode {
+    /// Instance id of the mapping system.
+    pub id: u16,
+    /// Text label (normalised by the readers).
+    pub label: String,
+    /// Label confidence in [0, 1] (1 when the source has none).
+    pub score: f32,
+    /// Box center, metres.
+    pub center: Point3<f32>,
+    /// Yaw-aligned box size, metres.
+    pub extent: Vector3<f32>,
+    /// Yaw of the box axis, radians, when given.
+    pub yaw: Option<f32>,
+}
+
+/// A scene: nodes plus the points of every node.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Scene {
+    /// Name (the folder name).
+    pub name: String,
+    /// Nodes in file order.
+    pub nodes: Vec<SceneNode>,
+    /// Points, metres, map frame.
+    pub points: Vec<Point3<f32>>,
+    /// Instance id of each point (`points[i]` belongs to node `instances[i]`).
+    pub instances: Vec<u16>,
+}
+
+/// Why a scene could not become a core graph.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ToGraphError {
+    /// A node failed the core's validation.
+    #[error("scene {scene}: {source}")]
+    Graph {
+        /// Scene name.
+        scene: String,
+        /// The core's error.
+        source: GraphError,
+    },
+    /// Too many distinct labels.
+    #[error(transparent)]
+    Vocabulary(#[from] VocabularyFull),
+}
+
+impl Scene {
+    /// Points of node `id`.
+    pub fn points_of(&self, id: u16) -> impl Iterator<Item = &Point3<f32>> {
+        self.points.iter().zip(&self.instances).filter(move |(_, i)| **i == id).map(|(p, _)| p)
+    }
+
+    /// Number of points of every node, by node position.
+    pub fn point_counts(&self) -> Vec<usize> {
+        let index: std::collections::HashMap<u16, usize> =
+            self.nodes.iter().enumerate().map(|(i, n)| (n.id, i)).collect();
+        let mut counts = vec![0; self.nodes.len()];
+        for id in &self.instances {
+            if let Some(&i) = index.get(id) {
+                counts[i] += 1;
+            }
+        }
+        counts
+    }
+
+    /// The core graph of this scene with at most `N` nodes, labels mapped through `vocabulary`.
+    ///
+    /// Selection rule when the scene has more than `N` nodes: the `N` nodes with the most points
+    /// are kept (ties by lower id), in file order — small fragments carry the least evidence.
+    /// Each node's covariance is that of its points when it has at least 4.
+    /// Returns the graph and, per graph node, its position in `self.nodes`.
+    pub fn to_graph<const N: usize>(
+        &self,
+        vocabulary: &mut LabelVocabulary,
+    ) -> Result<(SceneGraph<N>, Vec<usize>), ToGraphError> {
+        let counts = self.point_counts();
+        let mut keep: Vec<usize> = (0..self.nodes.len()).collect();
+        if keep.len() > N {
+            keep.sort_by_key(|&i| (std::cmp::Reverse(counts[i]), self.nodes[i].id));
+            keep.truncate(N);
+            keep.sort_unstable();
+        }
+        let covariances = self.covariances();
+        let mut graph = SceneGraph::new();
+        for &i in &keep {
+            let n = &self.nodes[i];
+            let node = Node {
+                id: n.id,
+                label: vocabulary.id_or_insert(&n.label)?,
+                center: n.center,
+                extent: n.extent,
+                covariance: covariances[i],
+            };
+            graph
+                .push(node)
+                .map_err(|source| ToGraphError::Graph { scene: self.name.clone(), source })?;
+        }
+        Ok((graph, keep))
+    }
+
+    /// Covariance of each node's points about their mean (`None` under 4 points). Two passes
+    /// (mean, then centred outer products) so the diagonal never goes negative by cancellation.
+    pub fn covariances(&self) -> Vec<Option<Matrix3<f32>>> {
+        let index: std::collections::HashMap<u16, usize> =
+            self.nodes.iter().enumerate().map(|(i, n)| (n.id, i)).collect();
+        let owners: Vec<Option<usize>> =
+            self.instances.iter().map(|id| index.get(id).copied()).collect();
+        let mut counts = vec![0usize; self.nodes.len()];
+        let mut means = vec![Vector3::<f64>::zeros(); self.nodes.len()];
+        for (p, owner) in self.points.iter().zip(&owners) {
+            if let Some(i) = *owner {
+                counts[i] += 1;
+                means[i] += p.coords.cast::<f64>();
+            }
+        }
+        for (mean, &n) in means.iter_mut().zip(&counts) {
+            *mean /= n.max(1) as f64;
+        }
+        let mut outer = vec![Matrix3::<f64>::zeros(); self.nodes.len()];
+        for (p, owner) in self.points.iter().zip(&owners) {
+            if let Some(i) = *owner {
+                let d = p.coords.cast::<f64>() - means[i];
+                outer[i] += d * d.transpose();
+            }
+        }
+        outer
+            .into_iter()
+            .zip(counts)
+            .map(|(sum, n)| (n >= 4).then(|| (sum / n as f64).cast::<f32>()))
+            .collect()
+    }
+}
