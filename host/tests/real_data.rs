@@ -1,0 +1,56 @@
+//! Readers and metrics on the real data in `$SGREG_DATA` (../shared/data). Without it these
+//! tests print that they did not run.
+
+use std::path::PathBuf;
+
+use sgreg_host::io::{PairSet, read_scene};
+use sgreg_host::metrics::NodeOverlap;
+
+fn data() -> Option<PathBuf> {
+    match std::env::var_os("SGREG_DATA") {
+        Some(d) => Some(PathBuf::from(d)),
+        None => {
+            assert!(std::env::var_os("CI").is_none(), "CI must set SGREG_DATA");
+            eprintln!("SKIPPED: SGREG_DATA is not set; the real-data tests did not run");
+            None
+        }
+    }
+}
+
+#[test]
+fn every_scannet_pair_reads_and_its_gt_matches_agree_with_node_iou() {
+    let Some(root) = data() else { return };
+    let set = PairSet::open(&root.join("scannet-pairs")).unwrap();
+    assert_eq!(set.pairs.len(), 59);
+    let kinds: std::collections::BTreeSet<_> = set.pairs.iter().map(|p| p.kind.as_str()).collect();
+    assert_eq!(kinds.into_iter().collect::<Vec<_>>(), vec!["rescan", "split"]);
+    let (mut agree, mut given) = (0, 0);
+    for pair in set.pairs.iter().filter(|p| p.kind == "split") {
+        let (src, reference) =
+            (read_scene(&pair.src_dir).unwrap(), read_scene(&pair.ref_dir).unwrap());
+        assert!(!src.nodes.is_empty() && !src.points.is_empty());
+        let overlap = NodeOverlap::compute(&src, &reference, &pair.t_ref_src);
+        let truth = pair.matches.as_ref().unwrap();
+        given += truth.len();
+        agree += truth.iter().filter(|m| overlap.gt_matches.contains(m)).count();
+    }
+    // Split pairs have exact instance matches; IoU-based GT must find nearly all of them.
+    assert!(agree * 10 >= given * 9, "{agree} of {given} instance matches found by IoU");
+}
+
+#[test]
+fn the_fmfusion_sample_reads_like_its_interchange_twin() {
+    let Some(root) = data() else { return };
+    let fm = PairSet::open(&root.join("fmfusion-sample")).unwrap();
+    assert_eq!(fm.pairs.len(), 1);
+    let pair = &fm.pairs[0];
+    let fm_src = read_scene(&pair.src_dir).unwrap();
+    let twin = read_scene(&root.join("scannet-pairs/scenes").join(&pair.src)).unwrap();
+    assert_eq!(fm_src.nodes.len(), twin.nodes.len());
+    let labels = |s: &sgreg_host::scene::Scene| {
+        let mut v: Vec<_> = s.nodes.iter().map(|n| (n.id, n.label.clone())).collect();
+        v.sort();
+        v
+    };
+    assert_eq!(labels(&fm_src), labels(&twin));
+}
