@@ -9,3 +9,5 @@ pub mod io;
 pub mod labels;
 pub mod metrics;
 pub mod scene;
+pub mod stats;
+pub mod synth;

@@ -44,6 +44,30 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },
+    /// Generate seeded synthetic scene-graph pairs with points, as an interchange pair set.
+    ///
+    /// Furnished rooms (offices, bedrooms, living and dining rooms) are cut into two partial
+    /// views with overlap bands of 15/30/50/70 %, with the noise of real mapping: shifted
+    /// centers, point noise, over/under-segmentation, label confusion, missing and spurious
+    /// nodes; the source view is moved by a random 4-DoF transform. Same seed, same files.
+    Synth {
+        /// Folder to write (pairs.txt, gt/, matches/, INFO.json, scenes/).
+        out: PathBuf,
+        /// Number of pairs.
+        #[arg(long, default_value_t = 16)]
+        pairs: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Statistics of a pair set: nodes per scene, node degree, label histogram, overlap.
+    Stats {
+        /// The pair set folder.
+        pairset: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -95,6 +119,24 @@ fn run() -> Result<ExitCode> {
                         .with_context(|| format!("writing {}", path.display()))?;
                 }
                 None => print!("{}", sgreg_host::bench::render(&results)),
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Synth { out, pairs, seed } => {
+            let config = sgreg_host::synth::SynthConfig { seed, pairs, ..Default::default() };
+            let generated = sgreg_host::synth::generate(&config);
+            sgreg_host::synth::write_pair_set(&out, &format!("synth{seed}_"), &generated)?;
+            println!("wrote {} pairs to {}", generated.len(), out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Stats { pairset, json } => {
+            let set = sgreg_host::io::PairSet::open(&pairset)
+                .with_context(|| format!("opening pair set {}", pairset.display()))?;
+            let stats = sgreg_host::stats::compute(&set)?;
+            if json {
+                println!("{:#}", sgreg_host::stats::to_json(&stats));
+            } else {
+                print!("{}", sgreg_host::stats::render(&stats));
             }
             Ok(ExitCode::SUCCESS)
         }
