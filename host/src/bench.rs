@@ -4,25 +4,17 @@
 //! core's device pipeline with its training-free node descriptor (edges → triplets →
 //! descriptors → dual softmax → mutual top-3 → GNC-TLS on the matched centers, 4-DoF, noise
 //! bound 0.5 m). A registration is *accepted* when GNC keeps at least
-//! [`ACCEPT_MIN_INLIERS`] matches; it *succeeds* when its RMSE is below 0.2 m (RR). In coarse
+//! [`crate::pipeline::ACCEPT_MIN_INLIERS`] matches; it *succeeds* when its RMSE is below 0.2 m (RR). In coarse
 //! mode, IR and PIR are measured on the matched node centers.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
 
 use crate::io::{Pair, PairSet, read_scene};
-use crate::labels::LabelVocabulary;
 use crate::metrics::{NodeOverlap, RMSE_THRESHOLD_M, inlier_ratio, rmse, rre_deg, rte_m, to_f64};
-
-/// Node capacity used for real scenes (the device default; larger scenes keep their 64 nodes
-/// with the most points).
-pub const NODES: usize = 64;
-const MATCHES: usize = 3 * NODES;
-/// GNC inliers needed to accept a registration.
-pub const ACCEPT_MIN_INLIERS: usize = 4;
+use crate::pipeline::{Workspace, ms, register_coarse};
 /// Timed stages, in order.
 pub const STAGES: [&str; 5] = ["read", "graph", "match", "pose", "total"];
 
@@ -79,7 +71,7 @@ pub fn run(
             "--mode dense needs the dense point-matching pipeline, which is not built yet; use --mode coarse"
         );
     }
-    let mut workspace = Box::new(CoarseWorkspace::<NODES, MATCHES>::new());
+    let mut workspace = Box::new(Workspace::new());
     let mut results = Vec::with_capacity(set.pairs.len());
     for pair in &set.pairs {
         let result =
@@ -90,66 +82,26 @@ pub fn run(
     Ok(results)
 }
 
-fn ms(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64() * 1e3
-}
-
-fn run_pair(pair: &Pair, workspace: &mut CoarseWorkspace<NODES, MATCHES>) -> Result<PairResult> {
+fn run_pair(pair: &Pair, workspace: &mut Workspace) -> Result<PairResult> {
     let start = Instant::now();
     let src = read_scene(&pair.src_dir)?;
     let reference = read_scene(&pair.ref_dir)?;
     let read_ms = ms(start);
-
-    let t_graph = Instant::now();
-    let mut vocabulary = LabelVocabulary::new();
-    let (src_graph, _) = src.to_graph::<NODES>(&mut vocabulary)?;
-    let (ref_graph, _) = reference.to_graph::<NODES>(&mut vocabulary)?;
-    let classes = vocabulary.classes();
-    let config = CoarseConfig::default();
-    workspace.prepare(&src_graph, &ref_graph, &classes).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let graph_ms = ms(t_graph);
-
-    let t_match = Instant::now();
-    let matches = workspace.match_nodes(&config).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let match_ms = ms(t_match);
-
-    let [g_src, g_ref] = workspace.graphs();
-    let ids: Vec<(u16, u16)> = matches
-        .iter()
-        .filter_map(|m| {
-            Some((
-                g_src.nodes().get(usize::from(m.src))?.id,
-                g_ref.nodes().get(usize::from(m.reference))?.id,
-            ))
-        })
-        .collect();
-    let centers: Vec<_> = matches
-        .iter()
-        .filter_map(|m| {
-            Some((
-                g_src.nodes().get(usize::from(m.src))?.center,
-                g_ref.nodes().get(usize::from(m.reference))?.center,
-            ))
-        })
-        .collect();
-
-    let t_pose = Instant::now();
-    let solved = workspace.solve(matches, &config);
-    let pose_ms = ms(t_pose);
+    let registration = register_coarse(&src, &reference, workspace)?;
     let total_ms = ms(start);
 
     let overlap = NodeOverlap::compute(&src, &reference, &pair.t_ref_src);
+    let ids: Vec<(u16, u16)> = registration.matches.iter().map(|m| (m.src_id, m.ref_id)).collect();
     let (node_tp, node_fp) = overlap.score_predictions(&ids);
-    let ir = inlier_ratio(&centers, &pair.t_ref_src);
-    let (accepted, estimate, pir) = match &solved {
-        Ok(r) => {
-            let kept: Vec<_> =
-                centers.iter().zip(&r.inliers).filter(|(_, k)| **k).map(|(c, _)| *c).collect();
-            let pir = (!kept.is_empty()).then(|| inlier_ratio(&kept, &pair.t_ref_src));
-            (r.pose.inlier_count >= ACCEPT_MIN_INLIERS, Some(to_f64(&r.pose.transform)), pir)
-        }
-        Err(_) => (false, None, None),
-    };
+    let centers: Vec<_> =
+        registration.matches.iter().map(|m| (m.src_center, m.ref_center)).collect();
+    let kept: Vec<_> = registration
+        .matches
+        .iter()
+        .filter(|m| m.inlier)
+        .map(|m| (m.src_center, m.ref_center))
+        .collect();
+    let estimate = registration.pose.as_ref().ok().map(|p| to_f64(&p.transform));
     let (rmse_m, rre, rte) = match &estimate {
         Some(t) => (
             rmse(&src.points, t, &pair.t_ref_src),
@@ -158,11 +110,12 @@ fn run_pair(pair: &Pair, workspace: &mut CoarseWorkspace<NODES, MATCHES>) -> Res
         ),
         None => (f64::INFINITY, f64::INFINITY, f64::INFINITY),
     };
+    let [graph_ms, match_ms, pose_ms] = registration.stage_ms;
     Ok(PairResult {
         src: pair.src.clone(),
         reference: pair.reference.clone(),
         kind: pair.kind.clone(),
-        accepted,
+        accepted: registration.accepted(),
         success: rmse_m < RMSE_THRESHOLD_M,
         rmse_m,
         rre_deg: rre,
@@ -170,8 +123,8 @@ fn run_pair(pair: &Pair, workspace: &mut CoarseWorkspace<NODES, MATCHES>) -> Res
         node_tp,
         node_fp,
         node_gt: overlap.gt_matches.len(),
-        ir,
-        pir,
+        ir: inlier_ratio(&centers, &pair.t_ref_src),
+        pir: (!kept.is_empty()).then(|| inlier_ratio(&kept, &pair.t_ref_src)),
         timing_ms: [read_ms, graph_ms, match_ms, pose_ms, total_ms],
     })
 }
@@ -326,4 +279,58 @@ pub fn render(results: &[PairResult]) -> String {
         let _ = writeln!(out, "{label:<12} {}", cells.join(""));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(
+        kind: &str,
+        accepted: bool,
+        rmse_m: f64,
+        tp: usize,
+        fp: usize,
+        gt: usize,
+    ) -> PairResult {
+        PairResult {
+            src: "a".into(),
+            reference: "b".into(),
+            kind: kind.into(),
+            accepted,
+            success: rmse_m < RMSE_THRESHOLD_M,
+            rmse_m,
+            rre_deg: rmse_m * 10.0,
+            rte_m: rmse_m,
+            node_tp: tp,
+            node_fp: fp,
+            node_gt: gt,
+            ir: 0.5,
+            pir: accepted.then_some(1.0),
+            timing_ms: [1.0; 5],
+        }
+    }
+
+    #[test]
+    fn summary_counts_recall_precision_and_false_accepts() {
+        let results = [
+            result("split", true, 0.05, 4, 1, 5),   // accepted, registered
+            result("split", true, 0.90, 1, 3, 5),   // accepted, wrong: a false accept
+            result("rescan", false, 0.50, 0, 2, 4), // rejected, wrong
+            result("rescan", true, 0.10, 3, 0, 4),  // accepted, registered
+        ];
+        let (all, kinds) = summaries(&results);
+        assert_eq!(all.pairs, 4);
+        assert!((all.nr - 100.0 * 8.0 / 18.0).abs() < 1e-9);
+        assert!((all.np - 100.0 * 8.0 / 14.0).abs() < 1e-9);
+        assert_eq!(all.rr, 50.0);
+        assert!((all.far - 100.0 / 3.0).abs() < 1e-9, "1 of 3 accepted fails RR");
+        assert!((all.rte_m.unwrap() - 0.075).abs() < 1e-12, "median RTE of the two successes");
+        assert_eq!(all.pir, 100.0);
+        assert_eq!(kinds["rescan"].far, 0.0);
+        assert_eq!(kinds["split"].rr, 50.0);
+        let json = to_json(&results);
+        assert_eq!(json["per_kind"]["split"]["pairs"], 2);
+        assert_eq!(json["timing_ms"]["total"]["median"], 1.0);
+    }
 }

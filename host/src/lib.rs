@@ -8,6 +8,8 @@ pub mod demo;
 pub mod io;
 pub mod labels;
 pub mod metrics;
+pub mod pipeline;
+pub mod report;
 pub mod scene;
 pub mod stats;
 pub mod synth;

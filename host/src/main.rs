@@ -44,6 +44,24 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },
+    /// Register a source scene onto a reference scene: estimate T_ref_src (coarse).
+    ///
+    /// Each scene folder may hold the interchange layout (nodes.csv + points.ply) or FM-Fusion's
+    /// output (instance_info.txt, instance_box.txt, NNNN.ply); the layout is detected. Prints the
+    /// node matches and the 4×4 T_ref_src; with --gt, also its error against that ground truth.
+    /// Exits 1 when the registration is not accepted (fewer than 4 GNC inliers).
+    Register {
+        /// Source scene folder (the map to move).
+        src: PathBuf,
+        /// Reference scene folder.
+        reference: PathBuf,
+        /// Ground-truth T_ref_src (4 lines of 4 numbers) to score the estimate against.
+        #[arg(long, value_name = "FILE")]
+        gt: Option<PathBuf>,
+        /// Also write the result as JSON to this file ("-" for standard output only).
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
     /// Generate seeded synthetic scene-graph pairs with points, as an interchange pair set.
     ///
     /// Furnished rooms (offices, bedrooms, living and dining rooms) are cut into two partial
@@ -121,6 +139,30 @@ fn run() -> Result<ExitCode> {
                 None => print!("{}", sgreg_host::bench::render(&results)),
             }
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Register { src, reference, gt, json } => {
+            let read = |dir: &PathBuf| {
+                sgreg_host::io::read_scene(dir)
+                    .with_context(|| format!("reading scene {}", dir.display()))
+            };
+            let (src_scene, ref_scene) = (read(&src)?, read(&reference)?);
+            let truth = gt.as_deref().map(sgreg_host::io::read_transform).transpose()?;
+            let mut workspace = Box::new(sgreg_host::pipeline::Workspace::new());
+            let registration =
+                sgreg_host::pipeline::register_coarse(&src_scene, &ref_scene, &mut workspace)?;
+            let report =
+                sgreg_host::report::registration(&src_scene, &registration, truth.as_ref());
+            match json.as_deref() {
+                Some(path) if path.as_os_str() == "-" => println!("{:#}", report.json),
+                Some(path) => {
+                    print!("{}", report.text);
+                    let text = serde_json::to_string_pretty(&report.json)?;
+                    std::fs::write(path, text + "\n")
+                        .with_context(|| format!("writing {}", path.display()))?;
+                }
+                None => print!("{}", report.text),
+            }
+            Ok(if registration.accepted() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::Synth { out, pairs, seed } => {
             let config = sgreg_host::synth::SynthConfig { seed, pairs, ..Default::default() };

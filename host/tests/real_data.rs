@@ -54,3 +54,17 @@ fn the_fmfusion_sample_reads_like_its_interchange_twin() {
     };
     assert_eq!(labels(&fm_src), labels(&twin));
 }
+
+#[test]
+fn every_synthetic_label_is_a_class_of_scannet200_or_nyu40() {
+    let Some(root) = data() else { return };
+    let mut classes = std::collections::HashSet::new();
+    for file in ["scannet200_classes.tsv", "nyu40_classes.tsv"] {
+        let text = std::fs::read_to_string(root.join("vocab").join(file)).unwrap();
+        classes
+            .extend(text.lines().skip(1).filter_map(|l| l.split('\t').nth(1)).map(str::to_owned));
+    }
+    for label in sgreg_host::synth::labels() {
+        assert!(classes.contains(label), "{label} is in neither list");
+    }
+}

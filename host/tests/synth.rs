@@ -125,3 +125,36 @@ fn bench_runs_on_a_synthetic_set_and_writes_the_published_keys() {
     assert_eq!(dense.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&dense.stderr).contains("dense"));
 }
+
+#[test]
+fn register_reads_two_scene_folders_and_scores_against_gt() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pair_set(dir.path(), "s_", &generate(&config(2))).unwrap();
+    let set = PairSet::open(dir.path()).unwrap();
+    let pair = &set.pairs[1];
+    let gt = dir.path().join("gt").join(format!("{}.txt", pair.name()));
+    let out = Command::new(env!("CARGO_BIN_EXE_sgreg"))
+        .arg("register")
+        .args([&pair.src_dir, &pair.ref_dir])
+        .arg("--gt")
+        .arg(&gt)
+        .args(["--json", "-"])
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(out.status.success(), json["accepted"].as_bool().unwrap());
+    assert!(json["matches"].as_array().is_some());
+    if json.get("t_ref_src").is_some() {
+        assert!(json["rre_deg"].as_f64().is_some() && json["rmse_m"].as_f64().is_some());
+    }
+    let missing = Command::new(env!("CARGO_BIN_EXE_sgreg"))
+        .args(["register", "/nonexistent/a", "/nonexistent/b"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        err.contains("reading scene /nonexistent/a") && err.contains("not a scene folder"),
+        "{err}"
+    );
+}

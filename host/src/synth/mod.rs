@@ -66,6 +66,17 @@ impl Default for SynthConfig {
     }
 }
 
+/// Every label the generator can emit (room objects, synonyms, clutter): all are class names of
+/// ScanNet200 or NYU40, lower case (a test checks this against the lists in `$SGREG_DATA/vocab`).
+pub fn labels() -> Vec<&'static str> {
+    let mut all: Vec<&'static str> = room::LABELS.to_vec();
+    all.extend(SYNONYMS.iter().flat_map(|g| g.iter().copied()));
+    all.extend(CLUTTER);
+    all.sort_unstable();
+    all.dedup();
+    all
+}
+
 /// Labels a mapping system confuses with each other.
 const SYNONYMS: &[&[&str]] = &[
     &["chair", "office chair", "armchair"],

@@ -4,6 +4,43 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+/// Every label a room can hold.
+pub const LABELS: [&str; 33] = [
+    "floor",
+    "wall",
+    "door",
+    "window",
+    "desk",
+    "monitor",
+    "office chair",
+    "chair",
+    "cabinet",
+    "bookshelf",
+    "bed",
+    "nightstand",
+    "lamp",
+    "pillow",
+    "wardrobe",
+    "sofa",
+    "tv stand",
+    "tv",
+    "coffee table",
+    "armchair",
+    "table",
+    "plant",
+    "trash can",
+    "picture",
+    "otherprop",
+    "box",
+    "bag",
+    "bottle",
+    "otherfurniture",
+    "clothes",
+    "shelf",
+    "couch",
+    "light",
+];
+
 /// One object of a room, in the room frame (metres, radians).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Object {

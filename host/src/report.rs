@@ -1,0 +1,92 @@
+//! The output of `sgreg register`, as text for a person and JSON for a program.
+
+use crate::metrics::{Transform64, is_success, rmse, rre_deg, rte_m, to_f64};
+use crate::pipeline::Registration;
+use crate::scene::Scene;
+
+/// Both renderings of one registration.
+pub struct Report {
+    /// For a terminal.
+    pub text: String,
+    /// For a program.
+    pub json: serde_json::Value,
+}
+
+/// Renders `registration` of `src`, scored against `truth` when given.
+pub fn registration(
+    src: &Scene,
+    registration: &Registration,
+    truth: Option<&Transform64>,
+) -> Report {
+    use std::fmt::Write;
+    let label = |id: u16| src.nodes.iter().find(|n| n.id == id).map_or("?", |n| n.label.as_str());
+    let mut text = String::new();
+    let _ = writeln!(text, "node matches: {}", registration.matches.len());
+    let _ = writeln!(text, "    src    ref  label            conf  gnc");
+    for m in &registration.matches {
+        let _ = writeln!(
+            text,
+            "  {:>5}  {:>5}  {:<15} {:>5.3}  {}",
+            m.src_id,
+            m.ref_id,
+            label(m.src_id),
+            m.confidence,
+            if m.inlier { "inlier" } else { "outlier" }
+        );
+    }
+    let matches: Vec<serde_json::Value> = registration
+        .matches
+        .iter()
+        .map(|m| serde_json::json!({"src_id": m.src_id, "ref_id": m.ref_id, "confidence": m.confidence, "inlier": m.inlier}))
+        .collect();
+    let mut json = serde_json::json!({ "matches": matches, "accepted": registration.accepted() });
+    match &registration.pose {
+        Ok(pose) => {
+            let t = to_f64(&pose.transform);
+            let m = t.to_homogeneous();
+            let _ = writeln!(
+                text,
+                "T_ref_src (inlier ratio {:.2}, {} inliers):",
+                pose.inlier_ratio, pose.inlier_count
+            );
+            for r in 0..4 {
+                let _ = writeln!(
+                    text,
+                    "  {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
+                    m[(r, 0)],
+                    m[(r, 1)],
+                    m[(r, 2)],
+                    m[(r, 3)]
+                );
+            }
+            json["t_ref_src"] =
+                (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect();
+            json["inlier_ratio"] = pose.inlier_ratio.into();
+            json["inliers"] = pose.inlier_count.into();
+            if let Some(truth) = truth {
+                let (rre, rte, err) =
+                    (rre_deg(&t, truth), rte_m(&t, truth), rmse(&src.points, &t, truth));
+                let verdict = if is_success(rre, rte) { "success" } else { "failure" };
+                let _ = writeln!(
+                    text,
+                    "against ground truth: RRE {rre:.3}°  RTE {rte:.3} m  RMSE {err:.3} m  → {verdict}"
+                );
+                json["rre_deg"] = rre.into();
+                json["rte_m"] = rte.into();
+                json["rmse_m"] = err.into();
+                json["success"] = is_success(rre, rte).into();
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(text, "no pose: {e}");
+            json["error"] = e.to_string().into();
+        }
+    }
+    let verdict = if registration.accepted() {
+        "accepted"
+    } else {
+        "not accepted (fewer than 4 GNC inliers)"
+    };
+    let _ = writeln!(text, "registration {verdict}");
+    Report { text, json }
+}
