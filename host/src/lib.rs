@@ -4,12 +4,14 @@
 #![forbid(unsafe_code)]
 
 pub mod bench;
+pub mod corr_bench;
 pub mod demo;
 pub mod io;
 pub mod labels;
 pub mod metrics;
 pub mod pipeline;
 pub mod report;
+pub mod robust;
 pub mod scene;
 pub mod stats;
 pub mod synth;

@@ -62,6 +62,31 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },
+    /// Run the robust back-end on every correspondence set (*.txt) of a folder.
+    ///
+    /// Per set: N, true inlier ratio, path taken (gnc or clique), exact maximum-clique size,
+    /// graph / clique / GNC / total milliseconds, RRE, RTE and success (RRE < 5°, RTE < 0.2 m).
+    /// Graph and clique are always built and timed for the report; total_ms is the hybrid solve
+    /// as it runs (it skips them on the gnc path). Single thread unless --threads says otherwise.
+    CorrBench {
+        /// Folder of sets (format: corr-sets/README.md of the shared data).
+        dir: PathBuf,
+        /// Noise bound, metres (GNC c̄ and pyramid δ; compatibility threshold 2δ).
+        #[arg(long, default_value_t = 0.06)]
+        noise_bound: f32,
+        /// Noise bound for sets whose kind starts with "real" (3DMatch FPFH: 0.1 m).
+        #[arg(long, default_value_t = 0.1)]
+        real_noise_bound: f32,
+        /// Pyramid levels as multiples of the noise bound.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        levels: Vec<f32>,
+        /// Build graphs on this many threads.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Also write the rows as JSON to this file ("-" for standard output only).
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
     /// Generate seeded synthetic scene-graph pairs with points, as an interchange pair set.
     ///
     /// Furnished rooms (offices, bedrooms, living and dining rooms) are cut into two partial
@@ -163,6 +188,36 @@ fn run() -> Result<ExitCode> {
                 None => print!("{}", report.text),
             }
             Ok(if registration.accepted() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+        }
+        Command::CorrBench { dir, noise_bound, real_noise_bound, levels, threads, json } => {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
+            let files = sgreg_host::corr_bench::list_sets(&dir)?;
+            let bar = indicatif::ProgressBar::new(files.len() as u64);
+            let mut results = Vec::new();
+            for file in &files {
+                let name =
+                    file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+                let bound = if name.starts_with("real") { real_noise_bound } else { noise_bound };
+                let config = sgreg_host::corr_bench::CorrBenchConfig {
+                    noise_bound: bound,
+                    levels: levels.clone(),
+                    parallel: threads > 1,
+                };
+                results.push(pool.install(|| sgreg_host::corr_bench::run_set(file, &config))?);
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            let rows = sgreg_host::corr_bench::to_json(&results);
+            match json.as_deref() {
+                Some(path) if path.as_os_str() == "-" => println!("{rows:#}"),
+                Some(path) => {
+                    print!("{}", sgreg_host::corr_bench::render(&results));
+                    std::fs::write(path, serde_json::to_string_pretty(&rows)? + "\n")
+                        .with_context(|| format!("writing {}", path.display()))?;
+                }
+                None => print!("{}", sgreg_host::corr_bench::render(&results)),
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Command::Synth { out, pairs, seed } => {
             let config = sgreg_host::synth::SynthConfig { seed, pairs, ..Default::default() };

@@ -5,6 +5,7 @@
 //!   property;
 //! - FM-Fusion's output: `instance_info.txt`, `instance_box.txt` and one `NNNN.ply` per instance.
 
+mod corrset;
 mod fmfusion;
 mod interchange;
 mod pairset;
@@ -12,6 +13,7 @@ mod ply;
 
 use std::path::{Path, PathBuf};
 
+pub use corrset::{CorrSet, read_corr_set};
 pub use pairset::{Pair, PairSet, read_transform};
 
 use crate::scene::Scene;

@@ -1,0 +1,14 @@
+//! The outlier-robust back-end of the host (DESIGN §5): compatibility graphs, exact maximum
+//! clique, and the hybrid GNC / clique-pyramid solve. The closed-form solvers and GNC-TLS are
+//! the core's.
+
+pub mod bitgraph;
+pub mod clique;
+pub mod compat;
+pub mod hybrid;
+pub mod synthetic;
+
+pub use bitgraph::BitGraph;
+pub use clique::{Clique, colour_bound, core_numbers, is_clique, max_clique};
+pub use compat::compatibility_graph;
+pub use hybrid::{HybridConfig, HybridResult, SolvePath, Timing, solve};
