@@ -68,3 +68,25 @@ fn every_synthetic_label_is_a_class_of_scannet200_or_nyu40() {
         assert!(classes.contains(label), "{label} is in neither list");
     }
 }
+
+#[test]
+fn every_synthetic_correspondence_set_succeeds_with_an_exact_clique() {
+    let Some(root) = data() else { return };
+    let dir = root.join("corr-sets");
+    let config = sgreg_host::corr_bench::CorrBenchConfig {
+        noise_bound: 0.06,
+        levels: vec![1.0],
+        parallel: false,
+    };
+    let files: Vec<_> = sgreg_host::corr_bench::list_sets(&dir)
+        .unwrap()
+        .into_iter()
+        .filter(|f| f.file_name().is_some_and(|n| !n.to_string_lossy().starts_with("real")))
+        .collect();
+    assert_eq!(files.len(), 40);
+    for file in files {
+        let r = sgreg_host::corr_bench::run_set(&file, &config).unwrap();
+        assert!(r.success, "{}: RRE {} RTE {}", r.file, r.rre_deg, r.rte_m);
+        assert!(r.exact, "{}: clique not proven maximum", r.file);
+    }
+}
