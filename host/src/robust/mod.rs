@@ -7,6 +7,7 @@ pub mod clique;
 pub mod compat;
 pub mod hybrid;
 pub mod synthetic;
+pub mod thinning;
 
 pub use bitgraph::BitGraph;
 pub use clique::{Clique, colour_bound, core_numbers, is_clique, max_clique};
