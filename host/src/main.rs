@@ -123,20 +123,25 @@ fn main() -> ExitCode {
     }
 }
 
+/// Prints `text` (or only the JSON when `target` is `-`) and writes the JSON to `target`.
+fn emit(text: &str, json: &serde_json::Value, target: Option<&std::path::Path>) -> Result<()> {
+    match target {
+        Some(path) if path.as_os_str() == "-" => println!("{json:#}"),
+        Some(path) => {
+            print!("{text}");
+            std::fs::write(path, serde_json::to_string_pretty(json)? + "\n")
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
+}
+
 fn run() -> Result<ExitCode> {
     match Cli::parse().command {
         Command::Demo { json } => {
             let report = sgreg_host::demo::run()?;
-            match json.as_deref() {
-                Some(path) if path.as_os_str() == "-" => println!("{:#}", report.to_json()),
-                Some(path) => {
-                    print!("{}", sgreg_host::demo::render(&report));
-                    let text = serde_json::to_string_pretty(&report.to_json())?;
-                    std::fs::write(path, text + "\n")
-                        .with_context(|| format!("writing {}", path.display()))?;
-                }
-                None => print!("{}", sgreg_host::demo::render(&report)),
-            }
+            emit(&sgreg_host::demo::render(&report), &report.to_json(), json.as_deref())?;
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::Bench { pairset, mode, json } => {
@@ -153,16 +158,7 @@ fn run() -> Result<ExitCode> {
             })?;
             bar.finish_and_clear();
             let json_report = sgreg_host::bench::to_json(&results);
-            match json.as_deref() {
-                Some(path) if path.as_os_str() == "-" => println!("{json_report:#}"),
-                Some(path) => {
-                    print!("{}", sgreg_host::bench::render(&results));
-                    let text = serde_json::to_string_pretty(&json_report)?;
-                    std::fs::write(path, text + "\n")
-                        .with_context(|| format!("writing {}", path.display()))?;
-                }
-                None => print!("{}", sgreg_host::bench::render(&results)),
-            }
+            emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Register { src, reference, gt, json } => {
@@ -177,16 +173,7 @@ fn run() -> Result<ExitCode> {
                 sgreg_host::pipeline::register_coarse(&src_scene, &ref_scene, &mut workspace)?;
             let report =
                 sgreg_host::report::registration(&src_scene, &registration, truth.as_ref());
-            match json.as_deref() {
-                Some(path) if path.as_os_str() == "-" => println!("{:#}", report.json),
-                Some(path) => {
-                    print!("{}", report.text);
-                    let text = serde_json::to_string_pretty(&report.json)?;
-                    std::fs::write(path, text + "\n")
-                        .with_context(|| format!("writing {}", path.display()))?;
-                }
-                None => print!("{}", report.text),
-            }
+            emit(&report.text, &report.json, json.as_deref())?;
             Ok(if registration.accepted() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::CorrBench { dir, noise_bound, real_noise_bound, levels, threads, json } => {
@@ -208,15 +195,7 @@ fn run() -> Result<ExitCode> {
             }
             bar.finish_and_clear();
             let rows = sgreg_host::corr_bench::to_json(&results);
-            match json.as_deref() {
-                Some(path) if path.as_os_str() == "-" => println!("{rows:#}"),
-                Some(path) => {
-                    print!("{}", sgreg_host::corr_bench::render(&results));
-                    std::fs::write(path, serde_json::to_string_pretty(&rows)? + "\n")
-                        .with_context(|| format!("writing {}", path.display()))?;
-                }
-                None => print!("{}", sgreg_host::corr_bench::render(&results)),
-            }
+            emit(&sgreg_host::corr_bench::render(&results), &rows, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Synth { out, pairs, seed } => {
