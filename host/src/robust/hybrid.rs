@@ -12,6 +12,8 @@ use sgreg_core::pose::{
 
 use super::clique::{Clique, max_clique};
 use super::compat::compatibility_graph;
+use super::verify::{Cloud, VERIFY_VOXEL_M, verification_score};
+use crate::metrics::to_f64;
 
 /// Settings of the hybrid solve.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,11 +117,23 @@ fn inliers_of(
     src.iter().zip(reference).map(|(p, q)| (q - t * p).norm() < bound).collect()
 }
 
-/// Solves for `T_ref_src` from `src[i] ↔ reference[i]`.
+/// Solves for `T_ref_src` from `src[i] ↔ reference[i]`; clique candidates are chosen by how
+/// many correspondences they explain.
 pub fn solve(
     src: &[Point3<f32>],
     reference: &[Point3<f32>],
     config: &HybridConfig,
+) -> Result<HybridResult, PoseError> {
+    solve_verified(src, reference, config, None)
+}
+
+/// [`solve`], choosing among clique candidates by the geometric verification score of the two
+/// clouds `(source, reference)` when they are given (DESIGN §5).
+pub fn solve_verified(
+    src: &[Point3<f32>],
+    reference: &[Point3<f32>],
+    config: &HybridConfig,
+    clouds: Option<(&Cloud, &Cloud)>,
 ) -> Result<HybridResult, PoseError> {
     let start = Instant::now();
     let mut timing = Timing::default();
@@ -145,7 +159,8 @@ pub fn solve(
         Ok((_, inliers)) => (0..inliers.len()).filter(|&i| inliers[i]).collect(),
         Err(_) => Vec::new(),
     };
-    let mut best: Option<(usize, Transform, Vec<bool>)> = None;
+    // (score, transform, inlier mask) of the best candidate so far.
+    let mut best: Option<(f64, Transform, Vec<bool>)> = None;
     let mut largest: Vec<usize> = Vec::new();
     let mut exact = true;
     for &delta in &config.deltas {
@@ -168,7 +183,17 @@ pub fn solve(
             timing.gnc_ms += ms(t_gnc);
             if let Ok((result, _)) = solved {
                 let mask = inliers_of(&result.transform, src, reference, config.noise_bound);
-                let score = mask.iter().filter(|&&b| b).count();
+                let count = mask.iter().filter(|&&b| b).count();
+                let score = match clouds {
+                    Some((a, b)) => verification_score(
+                        a,
+                        b,
+                        &to_f64(&result.transform),
+                        VERIFY_VOXEL_M,
+                        VERIFY_VOXEL_M,
+                    ),
+                    None => count as f64,
+                };
                 if best.as_ref().is_none_or(|b| score > b.0) {
                     best = Some((score, result.transform, mask));
                 }
@@ -178,10 +203,10 @@ pub fn solve(
     }
     timing.total_ms = ms(start);
     match best {
-        Some((score, transform, inliers)) => Ok(HybridResult {
+        Some((_, transform, inliers)) => Ok(HybridResult {
             transform,
             path: SolvePath::Clique,
-            inlier_ratio: score as f32 / src.len().max(1) as f32,
+            inlier_ratio: inliers.iter().filter(|&&b| b).count() as f32 / src.len().max(1) as f32,
             inliers,
             clique: largest,
             exact,

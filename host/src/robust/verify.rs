@@ -1,0 +1,187 @@
+//! Geometric verification of candidate poses and point-to-plane ICP (DESIGN §5), on voxelised
+//! clouds with normals from a kd-tree.
+//!
+//! Verification scores how well `T` lays the source cloud onto the reference cloud: for each
+//! source voxel point, the nearest reference point within `max_distance`, with the robust
+//! similarity `σ² / (σ² + r²)` of both the point-to-point and the point-to-plane residual
+//! (σ = voxel size), averaged over source points. 1 is a perfect overlap, 0 no overlap.
+
+use std::collections::BTreeMap;
+
+use kiddo::{KdTree, SquaredEuclidean};
+use nalgebra::{
+    Matrix3, Matrix4, Matrix6, Point3, Rotation3, SymmetricEigen, Translation3, Vector3, Vector4,
+    Vector6,
+};
+use sgreg_core::pose::{Model, Transform};
+
+use crate::metrics::Transform64;
+
+/// Published verification voxel, metres.
+pub const VERIFY_VOXEL_M: f64 = 0.5;
+/// Published ICP voxel, metres.
+pub const ICP_VOXEL_M: f64 = 0.2;
+/// Published ICP maximum correspondence distance, metres.
+pub const ICP_MAX_DISTANCE_M: f64 = 0.5;
+/// Neighbours used to estimate a normal.
+const NORMAL_NEIGHBOURS: usize = 10;
+
+/// A voxel-downsampled cloud (centroid per voxel), its normals and a kd-tree over it.
+pub struct Cloud {
+    /// Voxel centroids, metres.
+    pub points: Vec<Point3<f64>>,
+    /// Unit normal per point (PCA of its neighbours; +z when undetermined).
+    pub normals: Vec<Vector3<f64>>,
+    tree: KdTree<f64, 3>,
+}
+
+impl Cloud {
+    /// Downsamples `points` to one centroid per `voxel`-sized cube (sorted by voxel key, so the
+    /// order does not depend on the input order) and estimates normals.
+    pub fn new(points: &[Point3<f32>], voxel: f64) -> Self {
+        let mut voxels: BTreeMap<[i64; 3], (Vector3<f64>, usize)> = BTreeMap::new();
+        for p in points {
+            let p = p.cast::<f64>();
+            let key = [0, 1, 2].map(|a| (p[a] / voxel).floor() as i64);
+            let entry = voxels.entry(key).or_insert((Vector3::zeros(), 0));
+            entry.0 += p.coords;
+            entry.1 += 1;
+        }
+        let points: Vec<Point3<f64>> =
+            voxels.values().map(|(s, n)| Point3::from(s / *n as f64)).collect();
+        let mut tree: KdTree<f64, 3> = KdTree::new();
+        for (i, p) in points.iter().enumerate() {
+            tree.add(&[p.x, p.y, p.z], i as u64);
+        }
+        let normals = points
+            .iter()
+            .map(|p| {
+                let near = tree.nearest_n::<SquaredEuclidean>(&[p.x, p.y, p.z], NORMAL_NEIGHBOURS);
+                normal_of(near.iter().filter_map(|n| points.get(n.item as usize)))
+            })
+            .collect();
+        Self { points, normals, tree }
+    }
+
+    /// Index and squared distance of the point nearest to `p`.
+    fn nearest(&self, p: &Point3<f64>) -> Option<(usize, f64)> {
+        if self.points.is_empty() {
+            return None;
+        }
+        let n = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
+        Some((n.item as usize, n.distance))
+    }
+}
+
+/// The eigenvector of the smallest eigenvalue of the neighbours' covariance.
+fn normal_of<'a>(points: impl Iterator<Item = &'a Point3<f64>>) -> Vector3<f64> {
+    let points: Vec<&Point3<f64>> = points.collect();
+    if points.len() < 3 {
+        return Vector3::z();
+    }
+    let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len() as f64;
+    let cov = points.iter().fold(Matrix3::zeros(), |c, p| {
+        let d = p.coords - mean;
+        c + d * d.transpose()
+    });
+    let eigen = SymmetricEigen::new(cov);
+    let (mut smallest, mut value) = (0, f64::INFINITY);
+    for i in 0..3 {
+        if eigen.eigenvalues[i] < value {
+            (smallest, value) = (i, eigen.eigenvalues[i]);
+        }
+    }
+    let n = eigen.eigenvectors.column(smallest).into_owned();
+    if n.norm() > 0.0 { n.normalize() } else { Vector3::z() }
+}
+
+/// Verification score of `t` (`T_ref_src`) in [0, 1]; higher is better.
+pub fn verification_score(
+    src: &Cloud,
+    reference: &Cloud,
+    t: &Transform64,
+    max_distance: f64,
+    voxel: f64,
+) -> f64 {
+    if src.points.is_empty() {
+        return 0.0;
+    }
+    let (s2, max2) = (voxel * voxel, max_distance * max_distance);
+    let similarity = |r2: f64| s2 / (s2 + r2);
+    let total: f64 = src
+        .points
+        .iter()
+        .filter_map(|p| {
+            let q = t * p;
+            let (j, d2) = reference.nearest(&q)?;
+            if d2 > max2 {
+                return None;
+            }
+            let plane = reference.normals[j].dot(&(q - reference.points[j]));
+            Some(0.5 * (similarity(d2) + similarity(plane * plane)))
+        })
+        .sum();
+    total / src.points.len() as f64
+}
+
+/// Point-to-plane ICP from `initial`: at most `iterations` linearised Gauss–Newton steps over
+/// nearest-neighbour pairs within `max_distance`, over `model` (4-DoF keeps roll and pitch).
+pub fn icp(
+    src: &Cloud,
+    reference: &Cloud,
+    initial: &Transform,
+    model: Model,
+    max_distance: f64,
+    iterations: usize,
+) -> Transform {
+    let mut t: Transform64 = nalgebra::convert(*initial);
+    let max2 = max_distance * max_distance;
+    for _ in 0..iterations {
+        let (mut h6, mut b6) = (Matrix6::<f64>::zeros(), Vector6::<f64>::zeros());
+        let mut pairs = 0;
+        for p in &src.points {
+            let q = t * p;
+            let Some((j, d2)) = reference.nearest(&q) else { continue };
+            if d2 > max2 {
+                continue;
+            }
+            let n = reference.normals[j];
+            let r = n.dot(&(q - reference.points[j]));
+            // d r / d(ω, v) for q' = (I + [ω]×) q + v.
+            let j6 = Vector6::new(
+                q.y * n.z - q.z * n.y,
+                q.z * n.x - q.x * n.z,
+                q.x * n.y - q.y * n.x,
+                n.x,
+                n.y,
+                n.z,
+            );
+            h6 += j6 * j6.transpose();
+            b6 -= j6 * r;
+            pairs += 1;
+        }
+        if pairs < 6 {
+            break;
+        }
+        let step: Vector6<f64> = match model {
+            Model::Se3 => h6.cholesky().map_or(Vector6::zeros(), |c| c.solve(&b6)),
+            Model::FourDof => {
+                // Keep ω_z and v: rows/columns 2..6.
+                let h4: Matrix4<f64> = h6.fixed_view::<4, 4>(2, 2).into_owned();
+                let b4: Vector4<f64> = b6.fixed_rows::<4>(2).into_owned();
+                let x = h4.cholesky().map_or(Vector4::zeros(), |c| c.solve(&b4));
+                Vector6::new(0.0, 0.0, x[0], x[1], x[2], x[3])
+            }
+        };
+        let omega = Vector3::new(step[0], step[1], step[2]);
+        let update = Transform64::from_parts(
+            Translation3::new(step[3], step[4], step[5]),
+            Rotation3::from_scaled_axis(omega),
+        );
+        t = update * t;
+        if step.norm() < 1e-6 {
+            break;
+        }
+    }
+    nalgebra::convert(t)
+}
