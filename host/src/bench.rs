@@ -14,7 +14,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::io::{Pair, PairSet, read_scene};
 use crate::metrics::{NodeOverlap, RMSE_THRESHOLD_M, inlier_ratio, rmse, rre_deg, rte_m, to_f64};
-use crate::pipeline::{Workspace, ms, register_coarse};
+use crate::pipeline::{CoarseMethod, Workspace, ms, register};
 /// Timed stages, in order.
 pub const STAGES: [&str; 5] = ["read", "graph", "match", "pose", "total"];
 
@@ -64,6 +64,7 @@ pub struct PairResult {
 pub fn run(
     set: &PairSet,
     mode: Mode,
+    method: CoarseMethod,
     mut progress: impl FnMut(&PairResult),
 ) -> Result<Vec<PairResult>> {
     if mode == Mode::Dense {
@@ -74,20 +75,20 @@ pub fn run(
     let mut workspace = Box::new(Workspace::new());
     let mut results = Vec::with_capacity(set.pairs.len());
     for pair in &set.pairs {
-        let result =
-            run_pair(pair, &mut workspace).with_context(|| format!("pair {}", pair.name()))?;
+        let result = run_pair(pair, &mut workspace, method)
+            .with_context(|| format!("pair {}", pair.name()))?;
         progress(&result);
         results.push(result);
     }
     Ok(results)
 }
 
-fn run_pair(pair: &Pair, workspace: &mut Workspace) -> Result<PairResult> {
+fn run_pair(pair: &Pair, workspace: &mut Workspace, method: CoarseMethod) -> Result<PairResult> {
     let start = Instant::now();
     let src = read_scene(&pair.src_dir)?;
     let reference = read_scene(&pair.ref_dir)?;
     let read_ms = ms(start);
-    let registration = register_coarse(&src, &reference, workspace)?;
+    let registration = register(&src, &reference, workspace, method)?;
     let total_ms = ms(start);
 
     let overlap = NodeOverlap::compute(&src, &reference, &pair.t_ref_src);

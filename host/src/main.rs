@@ -40,6 +40,10 @@ enum Command {
         /// Coarse (node matches → pose) or dense (adds point matching).
         #[arg(long, value_enum, default_value = "coarse")]
         mode: sgreg_host::bench::Mode,
+        /// How node matches are proposed: the core's descriptor pipeline, or label-equality
+        /// candidates pruned by an exact maximum clique on centers.
+        #[arg(long, value_enum, default_value = "descriptor")]
+        method: sgreg_host::pipeline::CoarseMethod,
         /// Also write the report as JSON to this file ("-" for standard output only).
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -144,7 +148,7 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::demo::render(&report), &report.to_json(), json.as_deref())?;
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
-        Command::Bench { pairset, mode, json } => {
+        Command::Bench { pairset, mode, method, json } => {
             let set = sgreg_host::io::PairSet::open(&pairset)
                 .with_context(|| format!("opening pair set {}", pairset.display()))?;
             let bar = indicatif::ProgressBar::new(set.pairs.len() as u64);
@@ -152,7 +156,7 @@ fn run() -> Result<ExitCode> {
                 indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs  {msg}")
                     .expect("valid template"),
             );
-            let results = sgreg_host::bench::run(&set, mode, |r| {
+            let results = sgreg_host::bench::run(&set, mode, method, |r| {
                 bar.set_message(format!("{}-{}", r.src, r.reference));
                 bar.inc(1);
             })?;

@@ -62,6 +62,75 @@ pub(crate) fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
 }
 
+/// How node matches are proposed before the pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum CoarseMethod {
+    /// The core's device pipeline: training-free descriptors, dual softmax, mutual top-3.
+    #[default]
+    Descriptor,
+    /// Every same-label pair is a candidate; the maximum clique of pairwise-consistent
+    /// candidates (centers, 2 × 1.0 m, DESIGN §5 coarse-only) is kept.
+    LabelClique,
+}
+
+/// Pairwise tolerance of the coarse-only clique on node centers, metres (δ = 1.0 m, edge < 2δ).
+pub const CENTER_CLIQUE_THRESHOLD_M: f32 = 2.0;
+
+/// Coarse registration of `src` onto `reference` (estimates `T_ref_src`) by `method`.
+pub fn register(
+    src: &Scene,
+    reference: &Scene,
+    workspace: &mut Workspace,
+    method: CoarseMethod,
+) -> Result<Registration> {
+    match method {
+        CoarseMethod::Descriptor => register_coarse(src, reference, workspace),
+        CoarseMethod::LabelClique => Ok(register_label_clique(src, reference)),
+    }
+}
+
+/// Label-equality candidates pruned by an exact maximum clique on centers, then GNC-TLS on the
+/// clique (noise bound 0.5 m, 4-DoF).
+pub fn register_label_clique(src: &Scene, reference: &Scene) -> Registration {
+    use crate::robust::{compatibility_graph, max_clique};
+    use sgreg_core::pose::{Correspondences, GncConfig, gnc_tls};
+    let t_graph = Instant::now();
+    let skipped = ["floor", "carpet", "rug", "floor mat", "ceiling"];
+    let mut candidates = Vec::new();
+    for a in src.nodes.iter().filter(|n| !skipped.contains(&n.label.as_str())) {
+        for b in reference.nodes.iter().filter(|n| n.label == a.label) {
+            candidates.push((a, b));
+        }
+    }
+    let ps: Vec<Point3<f32>> = candidates.iter().map(|(a, _)| a.center).collect();
+    let qs: Vec<Point3<f32>> = candidates.iter().map(|(_, b)| b.center).collect();
+    let graph = compatibility_graph(&ps, &qs, CENTER_CLIQUE_THRESHOLD_M, false);
+    let graph_ms = ms(t_graph);
+    let t_match = Instant::now();
+    let clique = max_clique(&graph, &[], 100_000).vertices;
+    let match_ms = ms(t_match);
+    let t_pose = Instant::now();
+    let (cp, cq): (Vec<_>, Vec<_>) = clique.iter().map(|&i| (ps[i], qs[i])).unzip();
+    let (mut weights, mut inliers) = (vec![0.0; cp.len()], vec![false; cp.len()]);
+    let pose =
+        gnc_tls(&Correspondences::new(&cp, &cq), &GncConfig::default(), &mut weights, &mut inliers)
+            .map_err(sgreg_core::coarse::CoarseError::Pose);
+    let pose_ms = ms(t_pose);
+    let matches = clique
+        .iter()
+        .zip(&inliers)
+        .map(|(&i, &inlier)| NodeMatch {
+            src_id: candidates[i].0.id,
+            ref_id: candidates[i].1.id,
+            src_center: ps[i],
+            ref_center: qs[i],
+            confidence: 1.0,
+            inlier: inlier && pose.is_ok(),
+        })
+        .collect();
+    Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] }
+}
+
 /// Coarse registration of `src` onto `reference` (estimates `T_ref_src`).
 pub fn register_coarse(
     src: &Scene,

@@ -116,6 +116,16 @@ fn bench_runs_on_a_synthetic_set_and_writes_the_published_keys() {
     }
     let rr = json["RR"].as_f64().unwrap();
     assert!((0.0..=100.0).contains(&rr));
+    let clique = Command::new(env!("CARGO_BIN_EXE_sgreg"))
+        .arg("bench")
+        .arg(dir.path())
+        .args(["--method", "label-clique", "--json", "-"])
+        .output()
+        .unwrap();
+    assert!(clique.status.success(), "{}", String::from_utf8_lossy(&clique.stderr));
+    let clique: serde_json::Value = serde_json::from_slice(&clique.stdout).unwrap();
+    assert_eq!(clique["pairs"], 4);
+    assert!(clique["per_pair"].as_array().unwrap().iter().all(|p| p["node_tp"].as_u64().is_some()));
     let dense = Command::new(env!("CARGO_BIN_EXE_sgreg"))
         .arg("bench")
         .arg(dir.path())
