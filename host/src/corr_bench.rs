@@ -12,6 +12,7 @@ use sgreg_core::pose::Model;
 
 use crate::io::read_corr_set;
 use crate::metrics::{is_success, rre_deg, rte_m, to_f64};
+use crate::pipeline::ms;
 use crate::robust::{HybridConfig, SolvePath, compatibility_graph, max_clique, solve};
 
 /// One row of the report.
@@ -85,10 +86,10 @@ pub fn run_set(path: &Path, config: &CorrBenchConfig) -> Result<CorrResult> {
     let t_graph = Instant::now();
     let graph =
         compatibility_graph(&set.src, &set.reference, 2.0 * config.noise_bound, config.parallel);
-    let graph_ms = t_graph.elapsed().as_secs_f64() * 1e3;
+    let graph_ms = ms(t_graph);
     let t_clique = Instant::now();
     let clique = max_clique(&graph, &[], hybrid.node_limit);
-    let clique_ms = t_clique.elapsed().as_secs_f64() * 1e3;
+    let clique_ms = ms(t_clique);
 
     let estimate = to_f64(&result.transform);
     let (rre, rte) = (rre_deg(&estimate, &set.t_ref_src), rte_m(&estimate, &set.t_ref_src));

@@ -14,6 +14,7 @@ use super::clique::{Clique, max_clique};
 use super::compat::compatibility_graph;
 use super::verify::{Cloud, VERIFY_VOXEL_M, verification_score};
 use crate::metrics::to_f64;
+use crate::pipeline::ms;
 
 /// Settings of the hybrid solve.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,10 +89,6 @@ pub struct HybridResult {
     pub exact: bool,
     /// Time per step.
     pub timing: Timing,
-}
-
-fn ms(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64() * 1e3
 }
 
 fn gnc(
