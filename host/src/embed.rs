@@ -103,3 +103,11 @@ impl LabelEmbedder {
         Ok(mean.to_vec2::<f32>()?)
     }
 }
+
+/// Cosine similarity of two embeddings (0 when either is all zeros).
+pub fn cosine(a: &[f32], b: &[f32]) -> f32 {
+    let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+    let norms =
+        a.iter().map(|x| x * x).sum::<f32>().sqrt() * b.iter().map(|x| x * x).sum::<f32>().sqrt();
+    if norms > 0.0 { dot / norms } else { 0.0 }
+}

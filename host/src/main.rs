@@ -225,11 +225,6 @@ fn run() -> Result<ExitCode> {
                 labels.iter().map(|l| sgreg_host::labels::normalise_label(l)).collect();
             let refs: Vec<&str> = names.iter().map(String::as_str).collect();
             let vectors = embedder.embed(&refs)?;
-            let cos = |a: &[f32], b: &[f32]| {
-                let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
-                dot / (a.iter().map(|x| x * x).sum::<f32>().sqrt()
-                    * b.iter().map(|x| x * x).sum::<f32>().sqrt())
-            };
             let mut text = format!(
                 "{} ({}-d) from {}\ncosine similarity:\n",
                 sgreg_host::embed::ENCODER_NAME,
@@ -240,7 +235,7 @@ fn run() -> Result<ExitCode> {
                 for (j, b) in names.iter().enumerate().skip(i + 1) {
                     text.push_str(&format!(
                         "  {a:>20} ~ {b:<20} {:.3}\n",
-                        cos(&vectors[i], &vectors[j])
+                        sgreg_host::embed::cosine(&vectors[i], &vectors[j])
                     ));
                 }
             }

@@ -95,9 +95,11 @@ pub fn register_label_clique(src: &Scene, reference: &Scene) -> Registration {
     use crate::robust::{compatibility_graph, max_clique};
     use sgreg_core::pose::{Correspondences, GncConfig, gnc_tls};
     let t_graph = Instant::now();
-    let skipped = ["floor", "carpet", "rug", "floor mat", "ceiling"];
+    // Floors and ceilings are not objects to match (the core's exact class names).
+    let names = sgreg_core::graph::ClassNames::DEFAULT;
+    let skipped = |label: &str| names.floor.contains(&label) || names.ceiling.contains(&label);
     let mut candidates = Vec::new();
-    for a in src.nodes.iter().filter(|n| !skipped.contains(&n.label.as_str())) {
+    for a in src.nodes.iter().filter(|n| !skipped(&n.label)) {
         for b in reference.nodes.iter().filter(|n| n.label == a.label) {
             candidates.push((a, b));
         }

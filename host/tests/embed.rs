@@ -17,16 +17,11 @@ fn label_embeddings_are_384_d_deterministic_and_semantic() {
     let v = embedder.embed(&labels).unwrap();
     assert_eq!(v.len(), 5);
     assert!(v.iter().all(|e| e.len() == 384 && e.iter().all(|x| x.is_finite())));
-    let cos = |a: &[f32], b: &[f32]| {
-        let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
-        dot / (a.iter().map(|x| x * x).sum::<f32>().sqrt()
-            * b.iter().map(|x| x * x).sum::<f32>().sqrt())
-    };
     assert!(
-        cos(&v[0], &v[1]) > cos(&v[0], &v[2]) + 0.2,
+        sgreg_host::embed::cosine(&v[0], &v[1]) > sgreg_host::embed::cosine(&v[0], &v[2]) + 0.2,
         "chair should be nearer armchair than ceiling"
     );
-    assert!(cos(&v[0], &v[3]) > 0.8);
+    assert!(sgreg_host::embed::cosine(&v[0], &v[3]) > 0.8);
     // Padding in a batch must not change a label's embedding, and runs repeat bit for bit.
     let alone = embedder.embed(&["chair"]).unwrap();
     assert!(alone[0].iter().zip(&v[0]).all(|(a, b)| (a - b).abs() < 1e-5));

@@ -233,14 +233,3 @@ impl Search<'_> {
         (order, colours)
     }
 }
-
-/// Colours a greedy sequential colouring of the subgraph induced by `vertices` uses: an upper
-/// bound on its clique number.
-pub fn colour_bound(graph: &BitGraph, vertices: &[usize]) -> usize {
-    let mut bits = vec![0u64; graph.words()];
-    for &v in vertices.iter().filter(|&&v| v < graph.len()) {
-        bits[v / 64] |= 1 << (v % 64);
-    }
-    let search = Search { graph, best: Vec::new(), nodes: 0, node_limit: 0, aborted: false };
-    search.colour(&bits).1.last().copied().unwrap_or(0)
-}

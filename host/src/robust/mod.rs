@@ -11,6 +11,6 @@ pub mod thinning;
 pub mod verify;
 
 pub use bitgraph::BitGraph;
-pub use clique::{Clique, colour_bound, core_numbers, is_clique, max_clique};
+pub use clique::{Clique, core_numbers, is_clique, max_clique};
 pub use compat::compatibility_graph;
 pub use hybrid::{HybridConfig, HybridResult, SolvePath, Timing, solve, solve_verified};

@@ -131,7 +131,6 @@ fn sample_points(
     let noise = Normal::new(0.0f32, config.point_noise_m.max(1e-6)).expect("positive sigma");
     let mut out = Vec::new();
     for (index, o) in objects.iter().enumerate() {
-        let [l, w, h] = o.size;
         // (face normal axis, sign, the two spanning sizes)
         let faces: Vec<(usize, f32)> = match o.surface {
             Surface::Top => vec![(2, 1.0)],
@@ -158,7 +157,6 @@ fn sample_points(
                 out.push((index, Point3::from(rotation * local + center + jitter)));
             }
         }
-        let _ = (l, w, h);
     }
     out
 }
