@@ -6,6 +6,7 @@
 
 use nalgebra::Point3;
 
+use crate::encode::{EncodeError, EncoderScratch, Feature, NodeFeatures, encode, feature_scores};
 use crate::graph::{EdgeError, Edges, GraphError, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{
     DescriptorScoreConfig, Descriptors, Match, MatrixError, NodeMatchConfig, ScoreMatrix,
@@ -37,6 +38,8 @@ pub enum CoarseError {
     TopK(TopKError),
     /// No pose from the matches.
     Pose(PoseError),
+    /// The learned encoder refused a graph.
+    Encode(EncodeError),
 }
 
 impl core::fmt::Display for CoarseError {
@@ -47,6 +50,7 @@ impl core::fmt::Display for CoarseError {
             Self::Matrix(e) => write!(f, "scores: {e}"),
             Self::TopK(e) => write!(f, "matching: {e}"),
             Self::Pose(e) => write!(f, "pose: {e}"),
+            Self::Encode(e) => write!(f, "encoder: {e}"),
         }
     }
 }
@@ -63,7 +67,7 @@ macro_rules! from_error {
     )*};
 }
 from_error!(GraphError => Graph, EdgeError => Edges, MatrixError => Matrix, TopKError => TopK,
-    PoseError => Pose);
+    PoseError => Pose, EncodeError => Encode);
 
 /// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches.
 #[derive(Debug, Clone)]
@@ -76,6 +80,8 @@ pub struct CoarseWorkspace<const N: usize, const M: usize> {
     ref_centers: [Point3<f32>; M],
     weights: [f32; M],
     inliers: [bool; M],
+    encoder: EncoderScratch<N, { crate::graph::triplets::DEFAULT_TRIPLETS_PER_NODE }>,
+    features: [NodeFeatures<N>; 2],
 }
 
 impl<const N: usize, const M: usize> Default for CoarseWorkspace<N, M> {
@@ -107,6 +113,8 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
             ref_centers: [Point3::origin(); M],
             weights: [0.0; M],
             inliers: [false; M],
+            encoder: EncoderScratch::new(),
+            features: [NodeFeatures::new(), NodeFeatures::new()],
         }
     }
 
@@ -156,6 +164,33 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         let (src_descriptors, ref_descriptors) = (describe(0), describe(1));
         src_descriptors.scores_against(&ref_descriptors, &config.descriptor, &mut self.scores)?;
         Ok(match_nodes(&mut self.scores, &config.matching)?)
+    }
+
+    /// Stage 2 with the learned encoder: int8 node features of both graphs, `S = ⟨y_i, y_j⟩/√d`,
+    /// dual softmax and mutual top-k.
+    pub fn match_nodes_learned(
+        &mut self,
+        model: &sgreg_weights::Model<'_>,
+        config: &CoarseConfig,
+    ) -> Result<heapless::Vec<Match, M>, CoarseError> {
+        self.encode(model)?;
+        let [src, reference] = &self.features;
+        feature_scores(src, reference, &mut self.scores)?;
+        Ok(match_nodes(&mut self.scores, &config.matching)?)
+    }
+
+    /// Encodes both prepared graphs with the learned encoder (see [`Self::features`]).
+    pub fn encode(&mut self, model: &sgreg_weights::Model<'_>) -> Result<(), CoarseError> {
+        for side in 0..2 {
+            self.features[side] =
+                encode(&self.graphs[side], &self.triplets[side], model, &mut self.encoder)?;
+        }
+        Ok(())
+    }
+
+    /// Node features of `[source, reference]` after [`Self::encode`].
+    pub fn features(&self) -> [&[Feature]; 2] {
+        [&self.features[0], &self.features[1]]
     }
 
     /// Stage 3: GNC-TLS on the centers of the matched nodes.

@@ -21,6 +21,7 @@
 #![deny(missing_docs)]
 
 pub mod coarse;
+pub mod encode;
 pub mod graph;
 pub mod matching;
 pub mod math;

@@ -101,3 +101,39 @@ pub fn office_source<const N: usize>() -> Result<SceneGraph<N>, GraphError> {
     }
     Ok(graph)
 }
+
+/// Why a sample graph could not be relabelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RelabelError {
+    /// A sample label (index into [`OFFICE_LABELS`]) is not in the label table.
+    UnknownLabel(u16),
+    /// The graph refused a node.
+    Graph(GraphError),
+}
+
+impl core::fmt::Display for RelabelError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::UnknownLabel(l) => write!(f, "sample label {l} is not in the label table"),
+            Self::Graph(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl core::error::Error for RelabelError {}
+
+/// A sample graph with its [`OFFICE_LABELS`] indices replaced by the ids of the same names in
+/// a label table (what the learned encoder reads).
+pub fn relabel<const N: usize>(
+    graph: &SceneGraph<N>,
+    names: &sgreg_weights::LabelNames<'_>,
+) -> Result<SceneGraph<N>, RelabelError> {
+    let mut out = SceneGraph::new();
+    for node in graph.nodes() {
+        let unknown = RelabelError::UnknownLabel(node.label);
+        let name = OFFICE_LABELS.get(usize::from(node.label)).ok_or(unknown)?;
+        let label = names.id_of(name).ok_or(unknown)?;
+        out.push(Node { label, ..*node }).map_err(RelabelError::Graph)?;
+    }
+    Ok(out)
+}

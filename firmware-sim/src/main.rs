@@ -25,6 +25,7 @@ mod firmware {
                 hprintln!("matches {} inliers {}", s.matches, s.inliers);
                 hprintln!("yaw_rad {} t_m {:?}", s.yaw_rad, s.translation_m);
                 hprintln!("pose_bits {:08x?}", s.pose_bits);
+                hprintln!("feature_hash {:08x}", s.feature_hash);
                 debug::exit(debug::EXIT_SUCCESS);
             }
             Err(e) => {
@@ -46,6 +47,7 @@ fn main() -> std::process::ExitCode {
             println!("matches {} inliers {}", s.matches, s.inliers);
             println!("yaw_rad {} t_m {:?}", s.yaw_rad, s.translation_m);
             println!("pose_bits {:08x?}", s.pose_bits);
+            println!("feature_hash {:08x}", s.feature_hash);
             std::process::ExitCode::SUCCESS
         }
         Err(e) => {

@@ -1,11 +1,9 @@
 //! `sgreg bench`: register every pair of a pair set and report the published metrics.
 //!
-//! The registration measured is, until the learned encoder lands, the documented baseline: the
-//! core's device pipeline with its training-free node descriptor (edges → triplets →
-//! descriptors → dual softmax → mutual top-3 → GNC-TLS on the matched centers, 4-DoF, noise
-//! bound 0.5 m). A registration is *accepted* when GNC keeps at least
-//! [`crate::pipeline::ACCEPT_MIN_INLIERS`] matches; it *succeeds* when its RMSE is below 0.2 m (RR). In coarse
-//! mode, IR and PIR are measured on the matched node centers.
+//! The registration measured is the one `--method` names (default: the learned encoder, see
+//! [`crate::pipeline::CoarseMethod`]). A registration is *accepted* by the rule of
+//! [`crate::pipeline::Registration::accepted`]; it *succeeds* when its RMSE is below 0.2 m
+//! (RR), accepted or not. In coarse mode, IR and PIR are measured on the matched node centers.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -65,6 +63,7 @@ pub fn run(
     set: &PairSet,
     mode: Mode,
     method: CoarseMethod,
+    learned: Option<&crate::learned::LearnedModel>,
     mut progress: impl FnMut(&PairResult),
 ) -> Result<Vec<PairResult>> {
     if mode == Mode::Dense {
@@ -75,7 +74,7 @@ pub fn run(
     let mut workspace = Box::new(Workspace::new());
     let mut results = Vec::with_capacity(set.pairs.len());
     for pair in &set.pairs {
-        let result = run_pair(pair, &mut workspace, method)
+        let result = run_pair(pair, &mut workspace, method, learned)
             .with_context(|| format!("pair {}", pair.name()))?;
         progress(&result);
         results.push(result);
@@ -83,12 +82,17 @@ pub fn run(
     Ok(results)
 }
 
-fn run_pair(pair: &Pair, workspace: &mut Workspace, method: CoarseMethod) -> Result<PairResult> {
+fn run_pair(
+    pair: &Pair,
+    workspace: &mut Workspace,
+    method: CoarseMethod,
+    learned: Option<&crate::learned::LearnedModel>,
+) -> Result<PairResult> {
     let start = Instant::now();
     let src = read_scene(&pair.src_dir)?;
     let reference = read_scene(&pair.ref_dir)?;
     let read_ms = ms(start);
-    let registration = register(&src, &reference, workspace, method)?;
+    let registration = register(&src, &reference, workspace, method, learned)?;
     let total_ms = ms(start);
 
     let overlap = NodeOverlap::compute(&src, &reference, &pair.t_ref_src);

@@ -1,13 +1,16 @@
 //! `sgreg demo`: coarse registration of the sample office that ships with the core
-//! (`sgreg_core::sample`), checked against its ground truth.
+//! (`sgreg_core::sample`) with the learned int8 encoder and the shipped weights, checked
+//! against its ground truth.
 
 use anyhow::{Context, Result};
 use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
-use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
+use sgreg_core::graph::SceneGraph;
 use sgreg_core::pose::Transform;
 use sgreg_core::sample::{
-    OFFICE_LABELS, SOURCE_ID_OFFSET, office_reference, office_source, office_t_ref_src,
+    SOURCE_ID_OFFSET, office_reference, office_source, office_t_ref_src, relabel,
 };
+
+use crate::learned::LearnedModel;
 
 use crate::metrics::{is_success, rre_deg, rte_m, to_f64};
 
@@ -87,14 +90,18 @@ impl DemoReport {
 
 /// Runs the coarse registration of the sample pair.
 pub fn run() -> Result<DemoReport> {
-    let classes = LabelClasses::from_vocabulary(&OFFICE_LABELS, &ClassNames::DEFAULT);
-    let src: SceneGraph<NODES> = office_source().context("building the source view")?;
-    let reference: SceneGraph<NODES> = office_reference().context("building the reference view")?;
-    // ≈ 70 KB of buffers: on the heap here, in a `static` on firmware.
+    let learned = LearnedModel::shipped()?;
+    let names = &learned.model.names;
+    let src: SceneGraph<NODES> = relabel(&office_source()?, names).context("source view")?;
+    let reference: SceneGraph<NODES> =
+        relabel(&office_reference()?, names).context("reference view")?;
+    // ≈ 200 KB of buffers: on the heap here, in a `static` on firmware.
     let mut workspace = Box::new(CoarseWorkspace::<NODES, MATCHES>::new());
-    let result = workspace
-        .register(&src, &reference, &classes, &CoarseConfig::default())
-        .map_err(|e| anyhow::anyhow!("coarse registration failed: {e}"))?;
+    let config = CoarseConfig::default();
+    let coarse = |e| anyhow::anyhow!("coarse registration failed: {e}");
+    workspace.prepare(&src, &reference, &learned.classes).map_err(coarse)?;
+    let found = workspace.match_nodes_learned(&learned.model, &config).map_err(coarse)?;
+    let result = workspace.solve(found, &config).map_err(coarse)?;
 
     let graphs = workspace.graphs();
     let (edges, triplets) = (workspace.edges(), workspace.triplets());
@@ -114,7 +121,7 @@ pub fn run() -> Result<DemoReport> {
             Some(DemoMatch {
                 src_id: a.id,
                 ref_id: b.id,
-                label: OFFICE_LABELS.get(usize::from(a.label)).copied().unwrap_or("?"),
+                label: names.get(a.label).unwrap_or("?"),
                 confidence: m.confidence,
                 inlier,
                 correct: a.id == b.id + SOURCE_ID_OFFSET,

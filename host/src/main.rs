@@ -40,10 +40,17 @@ enum Command {
         /// Coarse (node matches → pose) or dense (adds point matching).
         #[arg(long, value_enum, default_value = "coarse")]
         mode: sgreg_host::bench::Mode,
-        /// How node matches are proposed: the core's descriptor pipeline, or label-equality
-        /// candidates pruned by an exact maximum clique on centers.
-        #[arg(long, value_enum, default_value = "descriptor")]
+        /// How node matches are proposed: the learned int8 encoder, the core's training-free
+        /// descriptors, or label-equality candidates pruned by an exact maximum clique.
+        #[arg(long, value_enum, default_value = "learned")]
         method: sgreg_host::pipeline::CoarseMethod,
+        /// Weights file for --method learned (default: the weights shipped in sgreg-weights).
+        #[arg(long, value_name = "FILE")]
+        weights: Option<PathBuf>,
+        /// Only pairs whose source scene name starts with one of these prefixes
+        /// (comma-separated, e.g. scene0004,scene0005 for the validation scenes).
+        #[arg(long, value_delimiter = ',', value_name = "PREFIX")]
+        scenes: Vec<String>,
         /// Also write the report as JSON to this file ("-" for standard output only).
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -53,7 +60,8 @@ enum Command {
     /// Each scene folder may hold the interchange layout (nodes.csv + points.ply) or FM-Fusion's
     /// output (instance_info.txt, instance_box.txt, NNNN.ply); the layout is detected. Prints the
     /// node matches and the 4×4 T_ref_src; with --gt, also its error against that ground truth.
-    /// Exits 1 when the registration is not accepted (fewer than 4 GNC inliers).
+    /// Exits 1 when the registration is not accepted (fewer than 5 GNC inliers, or GNC kept
+    /// under 80 % of its input).
     Register {
         /// Source scene folder (the map to move).
         src: PathBuf,
@@ -62,6 +70,12 @@ enum Command {
         /// Ground-truth T_ref_src (4 lines of 4 numbers) to score the estimate against.
         #[arg(long, value_name = "FILE")]
         gt: Option<PathBuf>,
+        /// How node matches are proposed (see `sgreg bench --help`).
+        #[arg(long, value_enum, default_value = "learned")]
+        method: sgreg_host::pipeline::CoarseMethod,
+        /// Weights file for --method learned (default: the shipped weights).
+        #[arg(long, value_name = "FILE")]
+        weights: Option<PathBuf>,
         /// Also write the result as JSON to this file ("-" for standard output only).
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -123,6 +137,44 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// Train the node encoder, quantize it to int8 and write an sgreg-weights file.
+    ///
+    /// Builds the label vocabulary from DATA/vocab and embeds it with all-MiniLM-L6-v2, builds
+    /// training examples from the ScanNet pairs of scenes scene0000–scene0003 in
+    /// DATA/scannet-pairs plus seeded synthetic pairs, trains the float model (seeded, one
+    /// thread by default), and writes OUT/sgreg-encoder.sgw, OUT/loss.csv and OUT/loss.png.
+    /// Scenes scene0004–scene0005 are only scored (the validation column of the loss curve).
+    /// The shipped weights come from `sgreg train --out weights/data` with the defaults.
+    Train {
+        /// The shared data folder (with vocab/ and scannet-pairs/); default $SGREG_DATA.
+        #[arg(long, value_name = "DIR")]
+        data: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, value_name = "DIR", default_value = "target/train")]
+        out: PathBuf,
+        /// Folder of the all-MiniLM-L6-v2 model files (else $SGREG_MINILM or the pip package).
+        #[arg(long, value_name = "DIR")]
+        model: Option<PathBuf>,
+        /// Seed of synthetic data, initialisation and batch order.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Optimiser steps.
+        #[arg(long, default_value_t = 3000)]
+        steps: usize,
+        /// Pairs per step (half real, half synthetic).
+        #[arg(long, default_value_t = 16)]
+        batch: usize,
+        /// Synthetic training pairs to generate.
+        #[arg(long, default_value_t = 800)]
+        synthetic_pairs: usize,
+        /// Train the x⁰-only ablation (no triplet attention; m = 0).
+        #[arg(long)]
+        no_triplets: bool,
+        /// Skip training and quantize this float model (OUT/float-encoder.safetensors of an
+        /// earlier run).
+        #[arg(long, value_name = "FILE")]
+        from: Option<PathBuf>,
+    },
     /// Statistics of a pair set: nodes per scene, node degree, label histogram, overlap.
     Stats {
         /// The pair set folder.
@@ -157,6 +209,21 @@ fn emit(text: &str, json: &serde_json::Value, target: Option<&std::path::Path>) 
     Ok(())
 }
 
+/// The learned model a command needs: from `weights`, else the shipped one.
+fn load_learned(
+    method: sgreg_host::pipeline::CoarseMethod,
+    weights: Option<&std::path::Path>,
+) -> Result<Option<sgreg_host::learned::LearnedModel>> {
+    use sgreg_host::learned::LearnedModel;
+    if method != sgreg_host::pipeline::CoarseMethod::Learned {
+        return Ok(None);
+    }
+    Ok(Some(match weights {
+        Some(path) => LearnedModel::from_file(path)?,
+        None => LearnedModel::shipped()?,
+    }))
+}
+
 fn run() -> Result<ExitCode> {
     match Cli::parse().command {
         Command::Demo { json } => {
@@ -164,15 +231,19 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::demo::render(&report), &report.to_json(), json.as_deref())?;
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
-        Command::Bench { pairset, mode, method, json } => {
-            let set = sgreg_host::io::PairSet::open(&pairset)
+        Command::Bench { pairset, mode, method, weights, scenes, json } => {
+            let mut set = sgreg_host::io::PairSet::open(&pairset)
                 .with_context(|| format!("opening pair set {}", pairset.display()))?;
+            if !scenes.is_empty() {
+                set.pairs.retain(|p| scenes.iter().any(|s| p.src.starts_with(s.as_str())));
+            }
+            let learned = load_learned(method, weights.as_deref())?;
             let bar = indicatif::ProgressBar::new(set.pairs.len() as u64);
             bar.set_style(
                 indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs  {msg}")
                     .expect("valid template"),
             );
-            let results = sgreg_host::bench::run(&set, mode, method, |r| {
+            let results = sgreg_host::bench::run(&set, mode, method, learned.as_ref(), |r| {
                 bar.set_message(format!("{}-{}", r.src, r.reference));
                 bar.inc(1);
             })?;
@@ -181,7 +252,7 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Register { src, reference, gt, json } => {
+        Command::Register { src, reference, gt, method, weights, json } => {
             let read = |dir: &PathBuf| {
                 sgreg_host::io::read_scene(dir)
                     .with_context(|| format!("reading scene {}", dir.display()))
@@ -189,8 +260,14 @@ fn run() -> Result<ExitCode> {
             let (src_scene, ref_scene) = (read(&src)?, read(&reference)?);
             let truth = gt.as_deref().map(sgreg_host::io::read_transform).transpose()?;
             let mut workspace = Box::new(sgreg_host::pipeline::Workspace::new());
-            let registration =
-                sgreg_host::pipeline::register_coarse(&src_scene, &ref_scene, &mut workspace)?;
+            let learned = load_learned(method, weights.as_deref())?;
+            let registration = sgreg_host::pipeline::register(
+                &src_scene,
+                &ref_scene,
+                &mut workspace,
+                method,
+                learned.as_ref(),
+            )?;
             let report =
                 sgreg_host::report::registration(&src_scene, &registration, truth.as_ref());
             emit(&report.text, &report.json, json.as_deref())?;
@@ -249,6 +326,60 @@ fn run() -> Result<ExitCode> {
             let generated = sgreg_host::synth::generate(&config);
             sgreg_host::synth::write_pair_set(&out, &format!("synth{seed}_"), &generated)?;
             println!("wrote {} pairs to {}", generated.len(), out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Train {
+            data,
+            out,
+            model,
+            seed,
+            steps,
+            batch,
+            synthetic_pairs,
+            no_triplets,
+            from,
+        } => {
+            let data = match data.or_else(|| std::env::var_os("SGREG_DATA").map(PathBuf::from)) {
+                Some(d) => d,
+                None => anyhow::bail!("no data folder: pass --data DIR or set SGREG_DATA"),
+            };
+            let config = sgreg_host::model::train::TrainConfig {
+                seed,
+                steps,
+                batch,
+                use_triplets: !no_triplets,
+                ..Default::default()
+            };
+            let job = sgreg_host::model::run::TrainJob {
+                data,
+                out,
+                minilm: model,
+                synthetic_pairs,
+                config,
+                from,
+            };
+            let outcome = sgreg_host::model::run::run(&job)?;
+            println!(
+                "wrote {} ({} bytes), {} and {}; final validation loss {:.4}",
+                outcome.weights.display(),
+                std::fs::metadata(&outcome.weights).map(|m| m.len()).unwrap_or(0),
+                outcome.csv.display(),
+                outcome.png.display(),
+                outcome.validation_loss
+            );
+            let q = &outcome.quantization;
+            println!(
+                "int8 vs float on {} validation pairs ({} nodes): feature cosine mean {:.4}, \
+                 min {:.4}; node matches float {} int8 {} common {} → F1 {:.1} %",
+                q.pairs,
+                q.nodes,
+                q.mean_cosine,
+                q.min_cosine,
+                q.float_matches,
+                q.int8_matches,
+                q.common_matches,
+                q.match_f1()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::Stats { pairset, json } => {

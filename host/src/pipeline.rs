@@ -17,7 +17,14 @@ pub const NODES: usize = 64;
 /// Match capacity: mutual top-3.
 pub const MATCHES: usize = 3 * NODES;
 /// GNC inliers needed to accept a registration.
-pub const ACCEPT_MIN_INLIERS: usize = 4;
+pub const ACCEPT_MIN_INLIERS: usize = 5;
+/// Share of the correspondences given to GNC that it must keep to accept a registration.
+///
+/// Chosen on the training scenes (scene0000–0003) and 40 unseen synthetic pairs, never on the
+/// validation scenes: with 5 inliers and 80 % kept, none of the 39 registrations accepted
+/// there failed. Coarse poses from a few partially seen objects are often 0.2–0.5 m off; this
+/// rule declines them (a user then asks for dense refinement) instead of trusting them.
+pub const ACCEPT_MIN_INLIER_RATIO: f32 = 0.8;
 
 /// The workspace of one registration (≈ 100 KB, reuse it across pairs).
 pub type Workspace = CoarseWorkspace<NODES, MATCHES>;
@@ -51,9 +58,12 @@ pub struct Registration {
 }
 
 impl Registration {
-    /// The system trusts its estimate: a pose with at least [`ACCEPT_MIN_INLIERS`] inliers.
+    /// The system trusts its estimate: a pose with at least [`ACCEPT_MIN_INLIERS`] inliers that
+    /// are at least [`ACCEPT_MIN_INLIER_RATIO`] of GNC's input.
     pub fn accepted(&self) -> bool {
-        self.pose.as_ref().is_ok_and(|p| p.inlier_count >= ACCEPT_MIN_INLIERS)
+        self.pose.as_ref().is_ok_and(|p| {
+            p.inlier_count >= ACCEPT_MIN_INLIERS && p.inlier_ratio >= ACCEPT_MIN_INLIER_RATIO
+        })
     }
 }
 
@@ -65,8 +75,11 @@ pub(crate) fn ms(since: Instant) -> f64 {
 /// How node matches are proposed before the pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum CoarseMethod {
-    /// The core's device pipeline: training-free descriptors, dual softmax, mutual top-3.
+    /// The learned int8 encoder (the shipped weights), dual softmax, mutual top-3, then the
+    /// maximum clique of center-consistent matches (2 × 1.0 m) and GNC on it.
     #[default]
+    Learned,
+    /// The core's training-free descriptors, dual softmax, mutual top-3, GNC.
     Descriptor,
     /// Every same-label pair is a candidate; the maximum clique of pairwise-consistent
     /// candidates (centers, 2 × 1.0 m, DESIGN §5 coarse-only) is kept.
@@ -76,14 +89,25 @@ pub enum CoarseMethod {
 /// Pairwise tolerance of the coarse-only clique on node centers, metres (δ = 1.0 m, edge < 2δ).
 pub const CENTER_CLIQUE_THRESHOLD_M: f32 = 2.0;
 
-/// Coarse registration of `src` onto `reference` (estimates `T_ref_src`) by `method`.
+/// Coarse registration of `src` onto `reference` (estimates `T_ref_src`) by `method`;
+/// `learned` is the model of [`CoarseMethod::Learned`] (the shipped weights when `None`).
 pub fn register(
     src: &Scene,
     reference: &Scene,
     workspace: &mut Workspace,
     method: CoarseMethod,
+    learned: Option<&crate::learned::LearnedModel>,
 ) -> Result<Registration> {
     match method {
+        CoarseMethod::Learned => match learned {
+            Some(model) => register_learned(src, reference, workspace, model),
+            None => register_learned(
+                src,
+                reference,
+                workspace,
+                &crate::learned::LearnedModel::shipped()?,
+            ),
+        },
         CoarseMethod::Descriptor => register_coarse(src, reference, workspace),
         CoarseMethod::LabelClique => Ok(register_label_clique(src, reference)),
     }
@@ -133,6 +157,28 @@ pub fn register_label_clique(src: &Scene, reference: &Scene) -> Registration {
     Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] }
 }
 
+/// The core's matches (node indices of the prepared graphs) as matches between node ids.
+fn node_matches(workspace: &Workspace, found: &[sgreg_core::matching::Match]) -> Vec<NodeMatch> {
+    let [g_src, g_ref] = workspace.graphs();
+    found
+        .iter()
+        .filter_map(|m| {
+            let (a, b) = (
+                g_src.nodes().get(usize::from(m.src))?,
+                g_ref.nodes().get(usize::from(m.reference))?,
+            );
+            Some(NodeMatch {
+                src_id: a.id,
+                ref_id: b.id,
+                src_center: a.center,
+                ref_center: b.center,
+                confidence: m.confidence,
+                inlier: false,
+            })
+        })
+        .collect()
+}
+
 /// Coarse registration of `src` onto `reference` (estimates `T_ref_src`).
 pub fn register_coarse(
     src: &Scene,
@@ -153,24 +199,7 @@ pub fn register_coarse(
     let found =
         workspace.match_nodes(&config).map_err(|e| anyhow::anyhow!("matching nodes: {e}"))?;
     let match_ms = ms(t_match);
-    let [g_src, g_ref] = workspace.graphs();
-    let mut matches: Vec<NodeMatch> = found
-        .iter()
-        .filter_map(|m| {
-            let (a, b) = (
-                g_src.nodes().get(usize::from(m.src))?,
-                g_ref.nodes().get(usize::from(m.reference))?,
-            );
-            Some(NodeMatch {
-                src_id: a.id,
-                ref_id: b.id,
-                src_center: a.center,
-                ref_center: b.center,
-                confidence: m.confidence,
-                inlier: false,
-            })
-        })
-        .collect();
+    let mut matches = node_matches(workspace, &found);
 
     let t_pose = Instant::now();
     let solved = workspace.solve(found, &config);
@@ -178,6 +207,55 @@ pub fn register_coarse(
     let pose = solved.map(|r| {
         for (m, &inlier) in matches.iter_mut().zip(&r.inliers) {
             m.inlier = inlier;
+        }
+        r.pose
+    });
+    Ok(Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] })
+}
+
+/// Coarse registration with the learned encoder (estimates `T_ref_src`): the core encodes both
+/// graphs and matches nodes (dual softmax, mutual top-3); the host keeps the maximum clique of
+/// matches whose center distances agree within [`CENTER_CLIQUE_THRESHOLD_M`] (DESIGN §5), and
+/// the core's GNC-TLS solves on it.
+pub fn register_learned(
+    src: &Scene,
+    reference: &Scene,
+    workspace: &mut Workspace,
+    learned: &crate::learned::LearnedModel,
+) -> Result<Registration> {
+    use crate::robust::{compatibility_graph, max_clique};
+    let t_graph = Instant::now();
+    let resolve = |label: &str| Ok(learned.resolve(label).0);
+    let (src_graph, _) = src.to_graph_by::<NODES>(resolve)?;
+    let (ref_graph, _) = reference.to_graph_by::<NODES>(resolve)?;
+    let config = CoarseConfig::default();
+    workspace
+        .prepare(&src_graph, &ref_graph, &learned.classes)
+        .map_err(|e| anyhow::anyhow!("building edges and triplets: {e}"))?;
+    let graph_ms = ms(t_graph);
+
+    let t_match = Instant::now();
+    let found = workspace
+        .match_nodes_learned(&learned.model, &config)
+        .map_err(|e| anyhow::anyhow!("matching nodes: {e}"))?;
+    let match_ms = ms(t_match);
+    let mut matches = node_matches(workspace, &found);
+
+    let t_pose = Instant::now();
+    let ps: Vec<Point3<f32>> = matches.iter().map(|m| m.src_center).collect();
+    let qs: Vec<Point3<f32>> = matches.iter().map(|m| m.ref_center).collect();
+    let clique =
+        max_clique(&compatibility_graph(&ps, &qs, CENTER_CLIQUE_THRESHOLD_M, false), &[], 100_000)
+            .vertices;
+    let kept: heapless::Vec<sgreg_core::matching::Match, MATCHES> =
+        clique.iter().filter_map(|&i| found.get(i).copied()).collect();
+    let solved = workspace.solve(kept, &config);
+    let pose_ms = ms(t_pose);
+    let pose = solved.map(|r| {
+        for (&i, &inlier) in clique.iter().zip(&r.inliers) {
+            if let Some(m) = matches.get_mut(i) {
+                m.inlier = inlier;
+            }
         }
         r.pose
     });

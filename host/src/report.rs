@@ -85,7 +85,7 @@ pub fn registration(
     let verdict = if registration.accepted() {
         "accepted"
     } else {
-        "not accepted (fewer than 4 GNC inliers)"
+        "not accepted (needs ≥ 5 GNC inliers and ≥ 80 % of GNC's input kept)"
     };
     let _ = writeln!(text, "registration {verdict}");
     Report { text, json }

@@ -81,6 +81,14 @@ impl Scene {
         &self,
         vocabulary: &mut LabelVocabulary,
     ) -> Result<(SceneGraph<N>, Vec<usize>), ToGraphError> {
+        self.to_graph_by(|label| Ok(vocabulary.id_or_insert(label)?))
+    }
+
+    /// [`Self::to_graph`] with labels mapped to ids by `label_id`.
+    pub fn to_graph_by<const N: usize>(
+        &self,
+        mut label_id: impl FnMut(&str) -> Result<u16, ToGraphError>,
+    ) -> Result<(SceneGraph<N>, Vec<usize>), ToGraphError> {
         let counts = self.point_counts();
         let mut keep: Vec<usize> = (0..self.nodes.len()).collect();
         if keep.len() > N {
@@ -94,7 +102,7 @@ impl Scene {
             let n = &self.nodes[i];
             let node = Node {
                 id: n.id,
-                label: vocabulary.id_or_insert(&n.label)?,
+                label: label_id(&n.label)?,
                 center: n.center,
                 extent: n.extent,
                 covariance: covariances[i],

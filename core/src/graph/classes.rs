@@ -40,8 +40,16 @@ impl LabelClasses {
     /// Finds the label ids of each class in `vocabulary` (label id = position), by exact,
     /// ASCII-case-insensitive name. Labels beyond [`MAX_CLASS_LABELS`] per class are ignored.
     pub fn from_vocabulary(vocabulary: &[&str], names: &ClassNames<'_>) -> Self {
+        Self::from_labels(vocabulary.iter().copied(), names)
+    }
+
+    /// [`Self::from_vocabulary`] over any sequence of label names (id = position).
+    pub fn from_labels<'a>(
+        vocabulary: impl IntoIterator<Item = &'a str>,
+        names: &ClassNames<'_>,
+    ) -> Self {
         let mut classes = Self::default();
-        for (id, label) in vocabulary.iter().enumerate() {
+        for (id, label) in vocabulary.into_iter().enumerate() {
             let Ok(id) = u16::try_from(id) else { break };
             let is = |set: &[&str]| set.iter().any(|n| n.eq_ignore_ascii_case(label.trim()));
             // A full class list drops further ids: 16 synonyms per class is far beyond use.

@@ -1,0 +1,311 @@
+//! The int8 encoder: scene graph + triplets + weights → one int8 feature per node.
+
+use sgreg_weights::{LayerId, Linear, Model};
+
+use super::quant::{
+    dot, dot_i8, dot_i16, requantize_i8, round_i8, round_i16, rounding_divide_by_pot,
+};
+use super::sinusoid::{TRIPLET_EMBEDDING, embed_triplet};
+use crate::graph::{SceneGraph, Triplets};
+use crate::math::exp;
+
+/// Width of x⁰.
+pub const X0: usize = 64;
+/// Width of each of q, k, v.
+pub const QKV: usize = 64;
+/// Node feature width d.
+pub const FEATURE: usize = X0 + QKV;
+/// Hidden width of the box MLP.
+pub const BOX_HIDDEN: usize = 16;
+/// Output width of the box MLP.
+pub const BOX_DIM: usize = 8;
+/// Geometric embedding of a triplet.
+pub const GEOMETRY: usize = TRIPLET_EMBEDDING;
+
+/// Why a graph could not be encoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EncodeError {
+    /// The weights were built for other dimensions than this core's.
+    Dimensions,
+    /// A node's label id has no row in the label table.
+    UnknownLabel {
+        /// The node's id.
+        node: u16,
+        /// Its label id.
+        label: u16,
+    },
+    /// The triplets were built for another graph.
+    TripletsMismatch,
+}
+
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Dimensions => f.write_str("the weights' dimensions are not this core's"),
+            Self::UnknownLabel { node, label } => {
+                write!(f, "node {node}: label id {label} is not in the label table")
+            }
+            Self::TripletsMismatch => f.write_str("the triplets belong to another graph"),
+        }
+    }
+}
+
+impl core::error::Error for EncodeError {}
+
+/// One node's feature: `value_c · scale` is the projected feature `W x¹` (DESIGN §4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Feature {
+    /// int8 values.
+    pub values: [i8; FEATURE],
+    /// Real value of one unit (> 0; the largest |value| is 127 unless the feature is zero).
+    pub scale: f32,
+}
+
+/// The features of a graph's nodes, in node order.
+pub type NodeFeatures<const N: usize> = heapless::Vec<Feature, N>;
+
+/// Checks that `model` has the dimensions this core's encoder is built for.
+pub fn check_dims(model: &Model<'_>) -> Result<(), EncodeError> {
+    let d = &model.dims;
+    let ok = d.x0 == X0
+        && d.qkv == QKV
+        && d.feature == FEATURE
+        && d.box_hidden == BOX_HIDDEN
+        && d.box_dim == BOX_DIM
+        && 6 * d.frequencies == GEOMETRY;
+    if ok { Ok(()) } else { Err(EncodeError::Dimensions) }
+}
+
+/// Buffers of one encoding of a graph of up to `N` nodes with up to `K` triplets per node
+/// (≈ 1.7 KB per node plus 0.2 KB per triplet slot; put it in a `static` on firmware).
+#[derive(Debug, Clone)]
+pub struct EncoderScratch<const N: usize, const K: usize> {
+    x0: [[i8; X0]; N],
+    /// Per node: `TRIJ·x⁰ + bias` (first) and `TRIK·x⁰` (second), at the x⁰ accumulator scale.
+    neighbour_terms: [[[i32; 3 * QKV]; 2]; N],
+    message: [[i16; QKV]; N],
+    qkv: [[i8; 3 * QKV]; K],
+    attention: [f32; K],
+}
+
+impl<const N: usize, const K: usize> Default for EncoderScratch<N, K> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const K: usize> EncoderScratch<N, K> {
+    /// Zeroed buffers.
+    pub fn new() -> Self {
+        Self {
+            x0: [[0; X0]; N],
+            neighbour_terms: [[[0; 3 * QKV]; 2]; N],
+            message: [[0; QKV]; N],
+            qkv: [[0; 3 * QKV]; K],
+            attention: [0.0; K],
+        }
+    }
+
+    /// x⁰ of node `i` after the last [`encode`] (int8 at `dims.x0_scale`).
+    pub fn x0(&self, i: usize) -> Option<&[i8; X0]> {
+        self.x0.get(i)
+    }
+
+    /// The attention message of node `i` after the last [`encode`] (i16 at
+    /// `x0_scale / 2^shift_m`).
+    pub fn message(&self, i: usize) -> Option<&[i16; QKV]> {
+        self.message.get(i)
+    }
+}
+
+/// Requantized outputs of `layer` over integer `inputs` plus its bias, into `out`.
+fn linear_i8(layer: &Linear<'_>, inputs: &[i32], out: &mut [i8], relu: bool) {
+    for (c, o) in out.iter_mut().enumerate() {
+        let acc = layer.bias(c).wrapping_add(dot(layer.row(c), inputs.iter().copied()));
+        let v = requantize_i8(acc, layer.multiplier(c), layer.shift(c));
+        *o = if relu { v.max(0) } else { v };
+    }
+}
+
+/// Encodes every node of `graph` with the triplets built from it.
+///
+/// Deterministic: integer layers are exact, and the float steps run in a fixed order.
+pub fn encode<const N: usize, const K: usize>(
+    graph: &SceneGraph<N>,
+    triplets: &Triplets<N, K>,
+    model: &Model<'_>,
+    scratch: &mut EncoderScratch<N, K>,
+) -> Result<NodeFeatures<N>, EncodeError> {
+    check_dims(model)?;
+    if triplets.node_count() != graph.len() {
+        return Err(EncodeError::TripletsMismatch);
+    }
+    let nodes = graph.nodes();
+    for (node, x0) in nodes.iter().zip(scratch.x0.iter_mut()) {
+        initial_feature(node, model, x0)?;
+    }
+    let (tri_j, tri_k) = (model.layer(LayerId::TriJ), model.layer(LayerId::TriK));
+    for (x0, terms) in scratch.x0.iter().zip(scratch.neighbour_terms.iter_mut()).take(nodes.len()) {
+        let [from_j, from_k] = terms;
+        for (c, (j, k)) in from_j.iter_mut().zip(from_k.iter_mut()).enumerate() {
+            *j = tri_j.bias(c).wrapping_add(dot_i8(tri_j.row(c), x0));
+            *k = dot_i8(tri_k.row(c), x0);
+        }
+    }
+    for i in 0..nodes.len() {
+        attend(i, triplets, model, scratch)?;
+    }
+    let mut features = NodeFeatures::new();
+    for i in 0..nodes.len() {
+        let (Some(x0), Some(message)) = (scratch.x0.get(i), scratch.message.get(i)) else {
+            break;
+        };
+        // `features` holds at most N and the graph at most N nodes.
+        let _ = features.push(project(x0, message, model));
+    }
+    Ok(features)
+}
+
+/// x⁰ = label table row + X0BX · box MLP(extent).
+fn initial_feature(
+    node: &crate::graph::Node,
+    model: &Model<'_>,
+    x0: &mut [i8; X0],
+) -> Result<(), EncodeError> {
+    let row = model
+        .labels
+        .row(node.label)
+        .ok_or(EncodeError::UnknownLabel { node: node.id, label: node.label })?;
+    let extent_unit = model.dims.extent_scale;
+    let extent: [i32; 3] =
+        core::array::from_fn(|d| i32::from(round_i16(node.extent[d] / extent_unit)));
+    let mut hidden = [0i8; BOX_HIDDEN];
+    linear_i8(model.layer(LayerId::Box1), &extent, &mut hidden, true);
+    let mut box_feature = [0i8; BOX_DIM];
+    linear_i8(model.layer(LayerId::Box2), &hidden.map(i32::from), &mut box_feature, false);
+    let mut box_part = [0i8; X0];
+    linear_i8(model.layer(LayerId::X0Box), &box_feature.map(i32::from), &mut box_part, false);
+    for ((x, &label_part), box_part) in x0.iter_mut().zip(row).zip(box_part) {
+        *x = (i16::from(label_part as i8) + i16::from(box_part)).clamp(-128, 127) as i8;
+    }
+    Ok(())
+}
+
+/// The message of anchor `i`: single-head attention among its triplets, then the mean.
+fn attend<const N: usize, const K: usize>(
+    i: usize,
+    triplets: &Triplets<N, K>,
+    model: &Model<'_>,
+    scratch: &mut EncoderScratch<N, K>,
+) -> Result<(), EncodeError> {
+    let tri_g = model.layer(LayerId::TriG);
+    let shift_g = u32::from(model.dims.shift_g);
+    let g_unit = model.dims.x0_scale / (1u32 << shift_g) as f32;
+    let own = triplets.of(i);
+    let count = own.len().min(K);
+    for (t, slot) in own.iter().zip(scratch.qkv.iter_mut()) {
+        let (j, k) = (usize::from(t.j), usize::from(t.k));
+        let (Some(terms_j), Some(terms_k)) =
+            (scratch.neighbour_terms.get(j), scratch.neighbour_terms.get(k))
+        else {
+            return Err(EncodeError::TripletsMismatch);
+        };
+        let g = embed_triplet(&t.geometry).map(|v| round_i16(v / g_unit));
+        for c in 0..3 * QKV {
+            let geometric = rounding_divide_by_pot(dot_i16(tri_g.row(c), &g), shift_g);
+            let acc = terms_j[0][c].wrapping_add(terms_k[1][c]).wrapping_add(geometric);
+            slot[c] = requantize_i8(acc, tri_j_multiplier(model, c), tri_j_shift(model, c));
+        }
+    }
+    let message = scratch.message.get_mut(i).ok_or(EncodeError::TripletsMismatch)?;
+    *message = [0; QKV];
+    if count == 0 {
+        return Ok(());
+    }
+    let tri_j = model.layer(LayerId::TriJ);
+    let (q_scale, k_scale, v_scale) =
+        (tri_j.out_scale(0), tri_j.out_scale(QKV), tri_j.out_scale(2 * QKV));
+    let logit_unit = q_scale * k_scale / libm::sqrtf(QKV as f32);
+    // Column means of the row-softmax attention: m = Σ_t' w_t' v_t'.
+    let weights = &mut scratch.attention[..count];
+    weights.iter_mut().for_each(|w| *w = 0.0);
+    let qkv = &scratch.qkv[..count];
+    for query in qkv {
+        let mut logits = [0.0f32; K];
+        for (l, key) in logits.iter_mut().zip(qkv) {
+            *l = dot_i8_i8(&query[..QKV], &key[QKV..2 * QKV]) as f32 * logit_unit;
+        }
+        let logits = &mut logits[..count];
+        let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let mut total = 0.0;
+        for l in logits.iter_mut() {
+            *l = exp(*l - max);
+            total += *l;
+        }
+        for (w, l) in weights.iter_mut().zip(logits.iter()) {
+            *w += l / total;
+        }
+    }
+    let m_unit = model.dims.x0_scale / (1u32 << model.dims.shift_m) as f32;
+    let inv_count = 1.0 / count as f32;
+    for (c, m) in message.iter_mut().enumerate() {
+        let mut sum = 0.0f32;
+        for (w, slot) in weights.iter().zip(qkv) {
+            sum += w * f32::from(slot[2 * QKV + c]);
+        }
+        *m = round_i16(sum * inv_count * v_scale / m_unit);
+    }
+    Ok(())
+}
+
+/// `Σ a_i · b_i` over two int8 vectors.
+#[inline]
+fn dot_i8_i8(a: &[i8], b: &[i8]) -> i32 {
+    let mut acc = 0i32;
+    for (&x, &y) in a.iter().zip(b) {
+        acc += i32::from(x) * i32::from(y);
+    }
+    acc
+}
+
+/// The q ‖ k ‖ v requantization of channel `c` (stored with `TRIJ`, which holds the bias).
+fn tri_j_multiplier(model: &Model<'_>, c: usize) -> i32 {
+    model.layer(LayerId::TriJ).multiplier(c)
+}
+
+fn tri_j_shift(model: &Model<'_>, c: usize) -> i8 {
+    model.layer(LayerId::TriJ).shift(c)
+}
+
+/// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale.
+fn project(x0: &[i8; X0], message: &[i16; QKV], model: &Model<'_>) -> Feature {
+    let (prj_0, prj_m) = (model.layer(LayerId::Prj0), model.layer(LayerId::PrjM));
+    let shift_m = u32::from(model.dims.shift_m);
+    let mut real = [0.0f32; FEATURE];
+    for (c, r) in real.iter_mut().enumerate() {
+        let from_x0 = dot_i8(prj_0.row(c), x0);
+        let from_m = rounding_divide_by_pot(dot_i16(prj_m.row(c), message), shift_m);
+        let acc = prj_0.bias(c).wrapping_add(from_x0).wrapping_add(from_m);
+        *r = acc as f32 * (model.dims.x0_scale * prj_0.weight_scale(c));
+    }
+    let peak = real.iter().fold(0.0f32, |m, v| m.max(libm::fabsf(*v)));
+    let scale = if peak > 0.0 && peak.is_finite() { peak / 127.0 } else { 1.0 };
+    Feature { values: real.map(|r| round_i8(r / scale)), scale }
+}
+
+/// `S_ij = ⟨y_i, y_j⟩ / √d` of two feature sets into `scores` (rows: `src`).
+pub fn feature_scores<const R: usize, const C: usize>(
+    src: &[Feature],
+    reference: &[Feature],
+    scores: &mut crate::matching::ScoreMatrix<R, C>,
+) -> Result<(), crate::matching::MatrixError> {
+    scores.resize(src.len(), reference.len())?;
+    let inv_sqrt_d = 1.0 / libm::sqrtf(FEATURE as f32);
+    scores.fill_with(|r, c| match (src.get(r), reference.get(c)) {
+        (Some(a), Some(b)) => {
+            dot_i8_i8(&a.values, &b.values) as f32 * (a.scale * b.scale * inv_sqrt_d)
+        }
+        _ => 0.0,
+    });
+    Ok(())
+}

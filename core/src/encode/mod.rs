@@ -1,0 +1,24 @@
+//! The learned node encoder on the device (DESIGN §4), int8 with int32 accumulators.
+//!
+//! ```text
+//! label id ──table──────────────┐
+//! extent (i16) → BOX1 → BOX2 → X0BX ─(+)→ x⁰ (int8, 64)
+//! per triplet: TRIJ·x⁰_j + TRIK·x⁰_k + TRIG·g(cos, d_ij, d_ik) → q ‖ k ‖ v (int8, 3 × 64)
+//! per anchor:  softmax(q kᵀ / 8) over its triplets → mean of the attended v → m (64)
+//! y = PRJ0·x⁰ + PRJM·m → per-node int8 feature with its own scale (128)
+//! ```
+//!
+//! The weights come from `sgreg-weights` as zero-copy views. Integer layers follow TFLite
+//! Micro: per-channel symmetric int8 weights, int32 accumulators, Q31 fixed-point
+//! requantization ([`quant`]). The float steps are the sinusoids ([`sinusoid`]), the attention
+//! softmax (the core's polynomial `exp`) and the final per-node scale; all of them use only
+//! IEEE `+ − × ÷` and so give the same bits on x86-64 and thumbv7em.
+
+mod encoder;
+pub mod quant;
+pub mod sinusoid;
+
+pub use encoder::{
+    BOX_DIM, BOX_HIDDEN, EncodeError, EncoderScratch, FEATURE, Feature, GEOMETRY, NodeFeatures,
+    QKV, X0, check_dims, encode, feature_scores,
+};

@@ -1,0 +1,76 @@
+//! Fixed-point arithmetic of the int8 layers, as TFLite Micro defines it (gemmlowp).
+
+/// `round(a · b / 2³¹)` with saturation: the high half of the doubled product.
+#[inline]
+pub fn saturating_rounding_doubling_high_mul(a: i32, b: i32) -> i32 {
+    if a == i32::MIN && b == i32::MIN {
+        return i32::MAX;
+    }
+    let ab = i64::from(a) * i64::from(b);
+    let nudge = if ab >= 0 { 1i64 << 30 } else { 1 - (1i64 << 30) };
+    ((ab + nudge) / (1i64 << 31)) as i32
+}
+
+/// `x / 2^exponent` rounded to nearest, ties away from zero (`exponent` in 0..=31).
+#[inline]
+pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
+    let exponent = exponent.min(31);
+    let mask = ((1i64 << exponent) - 1) as i32;
+    let remainder = x & mask;
+    let threshold = (mask >> 1) + i32::from(x < 0);
+    (x >> exponent) + i32::from(remainder > threshold)
+}
+
+/// `x · multiplier · 2^shift / 2³¹`, rounded (the requantization of one accumulator).
+#[inline]
+pub fn multiply_by_quantized_multiplier(x: i32, multiplier: i32, shift: i8) -> i32 {
+    let left = u32::try_from(shift.max(0)).unwrap_or(0).min(30);
+    let right = u32::try_from((-i32::from(shift)).max(0)).unwrap_or(0);
+    let scaled = x.saturating_mul(1 << left);
+    rounding_divide_by_pot(saturating_rounding_doubling_high_mul(scaled, multiplier), right)
+}
+
+/// An accumulator requantized and clamped to int8.
+#[inline]
+pub fn requantize_i8(acc: i32, multiplier: i32, shift: i8) -> i8 {
+    multiply_by_quantized_multiplier(acc, multiplier, shift).clamp(-128, 127) as i8
+}
+
+/// `Σ w_i · x_i` over int8 weights (stored as bytes) and integer inputs.
+#[inline]
+pub fn dot(weights: &[u8], inputs: impl IntoIterator<Item = i32>) -> i32 {
+    weights.iter().zip(inputs).fold(0i32, |acc, (&w, x)| acc.wrapping_add(i32::from(w as i8) * x))
+}
+
+/// `Σ w_i · x_i` over int8 weights (stored as bytes) and int8 inputs: a plain loop over two
+/// slices, which the compiler turns into SIMD multiply-adds.
+#[inline]
+pub fn dot_i8(weights: &[u8], inputs: &[i8]) -> i32 {
+    let mut acc = 0i32;
+    for (&w, &x) in weights.iter().zip(inputs) {
+        acc = acc.wrapping_add(i32::from(w as i8) * i32::from(x));
+    }
+    acc
+}
+
+/// `Σ w_i · x_i` over int8 weights and int16 inputs (see [`dot_i8`]).
+#[inline]
+pub fn dot_i16(weights: &[u8], inputs: &[i16]) -> i32 {
+    let mut acc = 0i32;
+    for (&w, &x) in weights.iter().zip(inputs) {
+        acc = acc.wrapping_add(i32::from(w as i8) * i32::from(x));
+    }
+    acc
+}
+
+/// `round(x)` to the nearest integer, ties away from zero, saturated to i16 (NaN → 0).
+#[inline]
+pub fn round_i16(x: f32) -> i16 {
+    libm::roundf(x) as i16
+}
+
+/// `round(x)` saturated to i8 (NaN → 0).
+#[inline]
+pub fn round_i8(x: f32) -> i8 {
+    libm::roundf(x) as i8
+}

@@ -1,0 +1,94 @@
+//! The learned encoder end to end on the host: training a small model, quantizing it, the
+//! int8 model agreeing with the float one, label resolution, and registration with the
+//! shipped weights.
+
+use candle_core::{Device, Tensor};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sgreg_host::labels::LabelVocabulary;
+use sgreg_host::learned::{LearnedModel, Resolution};
+use sgreg_host::metrics::{rmse, to_f64};
+use sgreg_host::model::compare::compare;
+use sgreg_host::model::dataset::pair_example;
+use sgreg_host::model::quantize::quantize;
+use sgreg_host::model::train::{TrainConfig, train};
+use sgreg_host::model::vocab::Vocabulary;
+use sgreg_host::pipeline::{Workspace, register_learned};
+use sgreg_host::synth::{SynthConfig, generate, labels};
+
+/// The synthetic labels with seeded random 32-d "embeddings" (the quantizer and trainer do not
+/// care where embeddings come from; the MiniLM test covers the real ones).
+fn toy_vocabulary() -> (Vocabulary, LabelVocabulary) {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut names: Vec<String> = labels().iter().map(|s| s.to_string()).collect();
+    names.push("otherprop".into());
+    let embeddings =
+        names.iter().map(|_| (0..32).map(|_| rng.random_range(-1.0f32..1.0)).collect()).collect();
+    let mut ids = LabelVocabulary::new();
+    for n in &names {
+        ids.id_or_insert(n).unwrap();
+    }
+    (Vocabulary { names, embeddings }, ids)
+}
+
+#[test]
+fn a_trained_model_quantizes_to_int8_that_agrees_with_float() {
+    let (vocabulary, ids) = toy_vocabulary();
+    let pairs = generate(&SynthConfig { seed: 77, pairs: 12, ..Default::default() });
+    let examples: Vec<_> = pairs
+        .iter()
+        .enumerate()
+        .map(|(i, p)| pair_example(format!("p{i}"), &p.src, &p.reference, &p.t_ref_src, &ids))
+        .collect::<anyhow::Result<_>>()
+        .unwrap();
+    let flat: Vec<f32> = vocabulary.embeddings.iter().flatten().copied().collect();
+    let embeddings = Tensor::from_vec(flat, (vocabulary.names.len(), 32), &Device::Cpu).unwrap();
+    let config = TrainConfig { steps: 60, batch: 4, eval_every: 30, ..Default::default() };
+    let (encoder, curve) =
+        train(&config, &[], &examples[..8], &examples[8..], &embeddings, |_, _| {}).unwrap();
+    assert_eq!(curve.len(), 2);
+    assert!(curve[1].train < curve[0].train * 1.05, "loss did not fall: {curve:?}");
+
+    let calibration: Vec<_> = examples.iter().collect();
+    let bytes = quantize(&encoder, &vocabulary, &embeddings, &calibration, &config).unwrap();
+    let model = sgreg_weights::Model::parse(&bytes).unwrap();
+    assert_eq!(model.labels.len(), vocabulary.names.len());
+    let scenes: Vec<_> = pairs[8..].iter().map(|p| (p.src.clone(), p.reference.clone())).collect();
+    let report = compare(&encoder, &embeddings, &model, &ids, &scenes).unwrap();
+    assert!(report.nodes > 50);
+    assert!(report.mean_cosine >= 0.99, "{report:?}");
+    assert!(report.match_f1() >= 90.0, "{report:?}");
+}
+
+#[test]
+fn scene_labels_resolve_to_the_table_by_documented_rules() {
+    let learned = LearnedModel::shipped().unwrap();
+    let chair = learned.vocabulary.id("chair").unwrap();
+    assert_eq!(learned.resolve("Chair"), (chair, Resolution::Exact));
+    assert_eq!(learned.resolve("wobbly_blorf chair"), (chair, Resolution::Related));
+    let table = learned.vocabulary.id("table").unwrap();
+    assert_eq!(learned.resolve("blorf tables"), (table, Resolution::Related));
+    let other = learned.vocabulary.id("otherprop").unwrap();
+    assert_eq!(learned.resolve("qwxzv"), (other, Resolution::Fallback));
+}
+
+#[test]
+fn the_shipped_encoder_registers_unseen_synthetic_pairs() {
+    // Seeds the trainer never used (it draws synthetic pairs from seed + 1000).
+    let learned = LearnedModel::shipped().unwrap();
+    let pairs = generate(&SynthConfig { seed: 4242, pairs: 8, ..Default::default() });
+    let mut workspace = Box::new(Workspace::new());
+    let (mut successes, mut false_accepts) = (0, 0);
+    for p in &pairs {
+        let r = register_learned(&p.src, &p.reference, &mut workspace, &learned).unwrap();
+        if let Ok(pose) = &r.pose {
+            let estimate = to_f64(&pose.transform);
+            // The bench's success: RMSE of the source points under the estimate < 0.2 m.
+            let success = rmse(&p.src.points, &estimate, &p.t_ref_src) < 0.2;
+            successes += usize::from(success);
+            false_accepts += usize::from(r.accepted() && !success);
+        }
+    }
+    assert!(successes >= 6, "{successes} of 8 synthetic pairs registered");
+    assert_eq!(false_accepts, 0, "accepted registrations that are wrong");
+}

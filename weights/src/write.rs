@@ -1,0 +1,113 @@
+//! Writing weights files (host side, `write` feature).
+
+use std::string::String;
+use std::vec::Vec;
+
+use crate::format::{FORMAT_VERSION, MAGIC, digest};
+use crate::view::{Dims, LayerId};
+
+/// One int8 layer to write (see [`crate::Linear`] for the conventions).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearData {
+    /// Output channels.
+    pub outputs: usize,
+    /// Inputs per channel.
+    pub inputs: usize,
+    /// Real value of one input unit.
+    pub in_scale: f32,
+    /// Real value of one output unit, per channel.
+    pub out_scale: Vec<f32>,
+    /// Real value of one weight unit, per channel.
+    pub weight_scale: Vec<f32>,
+    /// Bias per channel at scale `in_scale · weight_scale[c]`.
+    pub bias: Vec<i32>,
+    /// Q31 multiplier per channel.
+    pub multiplier: Vec<i32>,
+    /// Shift per channel.
+    pub shift: Vec<i8>,
+    /// Row-major weights, `outputs × inputs`.
+    pub weights: Vec<i8>,
+}
+
+/// Everything a weights file holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelData {
+    /// `key=value` lines.
+    pub meta: String,
+    /// Dimensions.
+    pub dims: Dims,
+    /// Label names by id.
+    pub names: Vec<String>,
+    /// Label table rows (each `dims.x0` values), by id.
+    pub table: Vec<Vec<i8>>,
+    /// Layers in [`LayerId::ALL`] order.
+    pub layers: Vec<LinearData>,
+}
+
+fn push_section(out: &mut Vec<u8>, tag: [u8; 4], body: &[u8]) {
+    out.extend_from_slice(&tag);
+    out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+    out.extend_from_slice(body);
+    while !out.len().is_multiple_of(4) {
+        out.push(0);
+    }
+}
+
+fn linear_body(l: &LinearData) -> Vec<u8> {
+    let mut b = Vec::new();
+    b.extend_from_slice(&(l.outputs as u16).to_le_bytes());
+    b.extend_from_slice(&(l.inputs as u16).to_le_bytes());
+    b.extend_from_slice(&l.in_scale.to_le_bytes());
+    for v in &l.out_scale {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in &l.weight_scale {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in l.bias.iter().chain(&l.multiplier) {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b.extend(l.shift.iter().map(|&s| s as u8));
+    while !b.len().is_multiple_of(4) {
+        b.push(0);
+    }
+    b.extend(l.weights.iter().map(|&w| w as u8));
+    b
+}
+
+/// Serialises `model` into a weights file (header, hash, sections).
+pub fn to_bytes(model: &ModelData) -> Vec<u8> {
+    let mut payload = Vec::new();
+    push_section(&mut payload, *b"META", model.meta.as_bytes());
+    push_section(&mut payload, *b"DIMS", &model.dims.to_bytes());
+    let mut names = Vec::new();
+    names.extend_from_slice(&(model.names.len() as u32).to_le_bytes());
+    let mut offset = 0u32;
+    names.extend_from_slice(&offset.to_le_bytes());
+    for n in &model.names {
+        offset += n.len() as u32;
+        names.extend_from_slice(&offset.to_le_bytes());
+    }
+    for n in &model.names {
+        names.extend_from_slice(n.as_bytes());
+    }
+    push_section(&mut payload, *b"LNAM", &names);
+    let mut table = Vec::new();
+    table.extend_from_slice(&(model.table.len() as u32).to_le_bytes());
+    table.extend_from_slice(&(model.dims.x0 as u32).to_le_bytes());
+    for row in &model.table {
+        table.extend(row.iter().map(|&v| v as u8));
+    }
+    push_section(&mut payload, *b"LTAB", &table);
+    for (id, layer) in LayerId::ALL.iter().zip(&model.layers) {
+        push_section(&mut payload, id.tag(), &linear_body(layer));
+    }
+    let mut out = Vec::with_capacity(44 + payload.len());
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&0u16.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    out.extend_from_slice(&digest(&payload));
+    out.extend_from_slice(&payload);
+    out
+}
