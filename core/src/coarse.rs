@@ -137,6 +137,21 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         self.solve(matches, config)
     }
 
+    /// Registers `src` onto `reference` with the learned encoder: [`Self::prepare`],
+    /// [`Self::match_nodes_learned`] and [`Self::solve`]. Label ids index `model`'s table.
+    pub fn register_learned(
+        &mut self,
+        src: &SceneGraph<N>,
+        reference: &SceneGraph<N>,
+        classes: &LabelClasses,
+        model: &sgreg_weights::Model<'_>,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
+        self.prepare(src, reference, classes)?;
+        let matches = self.match_nodes_learned(model, config)?;
+        self.solve(matches, config)
+    }
+
     /// Stage 1: copies both graphs (ceilings dropped) and builds their edges and triplets.
     pub fn prepare(
         &mut self,

@@ -99,9 +99,9 @@ pub fn run() -> Result<DemoReport> {
     let mut workspace = Box::new(CoarseWorkspace::<NODES, MATCHES>::new());
     let config = CoarseConfig::default();
     let coarse = |e| anyhow::anyhow!("coarse registration failed: {e}");
-    workspace.prepare(&src, &reference, &learned.classes).map_err(coarse)?;
-    let found = workspace.match_nodes_learned(&learned.model, &config).map_err(coarse)?;
-    let result = workspace.solve(found, &config).map_err(coarse)?;
+    let result = workspace
+        .register_learned(&src, &reference, &learned.classes, &learned.model, &config)
+        .map_err(coarse)?;
 
     let graphs = workspace.graphs();
     let (edges, triplets) = (workspace.edges(), workspace.triplets());

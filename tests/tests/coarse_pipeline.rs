@@ -1,16 +1,18 @@
 //! The coarse pipeline across crates: the host's demo and the core at another capacity compute
-//! the same registration, bit for bit.
+//! the same registration with the shipped weights, bit for bit.
 
 use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
 use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
-use sgreg_core::sample::{OFFICE_LABELS, office_reference, office_source};
+use sgreg_core::sample::{office_reference, office_source, relabel};
 
 fn core_estimate<const N: usize, const M: usize>() -> sgreg_core::pose::Transform {
-    let classes = LabelClasses::from_vocabulary(&OFFICE_LABELS, &ClassNames::DEFAULT);
-    let (src, reference): (SceneGraph<N>, SceneGraph<N>) =
-        (office_source().unwrap(), office_reference().unwrap());
+    let model = sgreg_weights::shipped().unwrap();
+    let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
+    let src: SceneGraph<N> = relabel(&office_source().unwrap(), &model.names).unwrap();
+    let reference: SceneGraph<N> = relabel(&office_reference().unwrap(), &model.names).unwrap();
     let mut workspace = Box::new(CoarseWorkspace::<N, M>::new());
-    workspace.register(&src, &reference, &classes, &CoarseConfig::default()).unwrap().pose.transform
+    let config = CoarseConfig::default();
+    workspace.register_learned(&src, &reference, &classes, &model, &config).unwrap().pose.transform
 }
 
 #[test]
