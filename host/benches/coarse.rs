@@ -10,14 +10,13 @@ use sgreg_host::synth::{SynthConfig, generate};
 
 fn coarse(c: &mut Criterion) {
     let learned = LearnedModel::shipped().expect("shipped weights");
-    // The first seeded pair whose views both have 36–44 nodes.
-    let pairs = generate(&SynthConfig { seed: 9, pairs: 64, ..Default::default() });
+    // The seeded pair whose two views are closest to 40 nodes each.
+    let pairs = generate(&SynthConfig { seed: 9, pairs: 200, ..Default::default() });
+    let distance = |n: usize| n.abs_diff(40);
     let pair = pairs
         .iter()
-        .find(|p| {
-            (36..=44).contains(&p.src.nodes.len()) && (36..=44).contains(&p.reference.nodes.len())
-        })
-        .expect("a 40-node pair");
+        .min_by_key(|p| distance(p.src.nodes.len()) + distance(p.reference.nodes.len()))
+        .expect("pairs");
     let resolve = |l: &str| Ok(learned.resolve(l).0);
     let (src, _) = pair.src.to_graph_by::<NODES>(resolve).expect("graph");
     let (reference, _) = pair.reference.to_graph_by::<NODES>(resolve).expect("graph");

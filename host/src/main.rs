@@ -159,7 +159,7 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Optimiser steps.
-        #[arg(long, default_value_t = 3000)]
+        #[arg(long, default_value_t = 2000)]
         steps: usize,
         /// Pairs per step (half real, half synthetic).
         #[arg(long, default_value_t = 16)]

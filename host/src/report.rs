@@ -34,12 +34,24 @@ pub fn registration(
             if m.inlier { "inlier" } else { "outlier" }
         );
     }
+    // `matches`: `[src_id, ref_id, score]`; `match_inliers`: whether GNC kept each.
     let matches: Vec<serde_json::Value> = registration
         .matches
         .iter()
-        .map(|m| serde_json::json!({"src_id": m.src_id, "ref_id": m.ref_id, "confidence": m.confidence, "inlier": m.inlier}))
+        .map(|m| serde_json::json!([m.src_id, m.ref_id, m.confidence]))
         .collect();
-    let mut json = serde_json::json!({ "matches": matches, "accepted": registration.accepted() });
+    let inliers: Vec<bool> = registration.matches.iter().map(|m| m.inlier).collect();
+    let [graph_ms, match_ms, pose_ms] = registration.stage_ms;
+    let _ = writeln!(
+        text,
+        "timing: graph {graph_ms:.3} ms, match {match_ms:.3} ms, pose {pose_ms:.3} ms"
+    );
+    let mut json = serde_json::json!({
+        "matches": matches,
+        "match_inliers": inliers,
+        "accepted": registration.accepted(),
+        "timing_ms": {"graph": graph_ms, "match": match_ms, "pose": pose_ms},
+    });
     match &registration.pose {
         Ok(pose) => {
             let t = to_f64(&pose.transform);
@@ -59,7 +71,7 @@ pub fn registration(
                     m[(r, 3)]
                 );
             }
-            json["t_ref_src"] =
+            json["T_ref_src"] =
                 (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect();
             json["inlier_ratio"] = pose.inlier_ratio.into();
             json["inliers"] = pose.inlier_count.into();

@@ -85,6 +85,10 @@ pub struct EncoderScratch<const N: usize, const K: usize> {
     neighbour_terms: [[[i32; 3 * QKV]; 2]; N],
     message: [[i16; QKV]; N],
     qkv: [[i8; 3 * QKV]; K],
+    /// The i16 geometric embedding of each triplet of the current anchor.
+    geometry: [[i16; GEOMETRY]; K],
+    /// `(j, k)` of each triplet of the current anchor.
+    ends: [(usize, usize); K],
     attention: [f32; K],
 }
 
@@ -102,6 +106,8 @@ impl<const N: usize, const K: usize> EncoderScratch<N, K> {
             neighbour_terms: [[[0; 3 * QKV]; 2]; N],
             message: [[0; QKV]; N],
             qkv: [[0; 3 * QKV]; K],
+            geometry: [[0; GEOMETRY]; K],
+            ends: [(0, 0); K],
             attention: [0.0; K],
         }
     }
@@ -203,18 +209,27 @@ fn attend<const N: usize, const K: usize>(
     let g_unit = model.dims.x0_scale / (1u32 << shift_g) as f32;
     let own = triplets.of(i);
     let count = own.len().min(K);
-    for (t, slot) in own.iter().zip(scratch.qkv.iter_mut()) {
+    // Geometric inputs of every triplet first, then channel by channel over the triplets, so
+    // each weight row and requantization constant is read once per anchor.
+    for (t, (g, ends)) in own.iter().zip(scratch.geometry.iter_mut().zip(&mut scratch.ends)) {
         let (j, k) = (usize::from(t.j), usize::from(t.k));
-        let (Some(terms_j), Some(terms_k)) =
-            (scratch.neighbour_terms.get(j), scratch.neighbour_terms.get(k))
-        else {
+        if j >= triplets.node_count() || k >= triplets.node_count() {
             return Err(EncodeError::TripletsMismatch);
-        };
-        let g = embed_triplet(&t.geometry).map(|v| round_i16(v / g_unit));
-        for c in 0..3 * QKV {
-            let geometric = rounding_divide_by_pot(dot_i16(tri_g.row(c), &g), shift_g);
-            let acc = terms_j[0][c].wrapping_add(terms_k[1][c]).wrapping_add(geometric);
-            slot[c] = requantize_i8(acc, tri_j_multiplier(model, c), tri_j_shift(model, c));
+        }
+        *ends = (j, k);
+        *g = embed_triplet(&t.geometry).map(|v| round_i16(v / g_unit));
+    }
+    let tri_j = model.layer(LayerId::TriJ);
+    for c in 0..3 * QKV {
+        let (row, multiplier, shift) = (tri_g.row(c), tri_j.multiplier(c), tri_j.shift(c));
+        for ((g, &(j, k)), slot) in
+            scratch.geometry.iter().zip(&scratch.ends).zip(scratch.qkv.iter_mut()).take(count)
+        {
+            let geometric = rounding_divide_by_pot(dot_i16(row, g), shift_g);
+            let from_j = scratch.neighbour_terms.get(j).map_or(0, |t| t[0][c]);
+            let from_k = scratch.neighbour_terms.get(k).map_or(0, |t| t[1][c]);
+            let acc = from_j.wrapping_add(from_k).wrapping_add(geometric);
+            slot[c] = requantize_i8(acc, multiplier, shift);
         }
     }
     let message = scratch.message.get_mut(i).ok_or(EncodeError::TripletsMismatch)?;
@@ -222,7 +237,6 @@ fn attend<const N: usize, const K: usize>(
     if count == 0 {
         return Ok(());
     }
-    let tri_j = model.layer(LayerId::TriJ);
     let (q_scale, k_scale, v_scale) =
         (tri_j.out_scale(0), tri_j.out_scale(QKV), tri_j.out_scale(2 * QKV));
     let logit_unit = q_scale * k_scale / libm::sqrtf(QKV as f32);
@@ -266,15 +280,6 @@ fn dot_i8_i8(a: &[i8], b: &[i8]) -> i32 {
         acc += i32::from(x) * i32::from(y);
     }
     acc
-}
-
-/// The q ‖ k ‖ v requantization of channel `c` (stored with `TRIJ`, which holds the bias).
-fn tri_j_multiplier(model: &Model<'_>, c: usize) -> i32 {
-    model.layer(LayerId::TriJ).multiplier(c)
-}
-
-fn tri_j_shift(model: &Model<'_>, c: usize) -> i8 {
-    model.layer(LayerId::TriJ).shift(c)
 }
 
 /// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale.

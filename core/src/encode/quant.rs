@@ -42,25 +42,43 @@ pub fn dot(weights: &[u8], inputs: impl IntoIterator<Item = i32>) -> i32 {
     weights.iter().zip(inputs).fold(0i32, |acc, (&w, x)| acc.wrapping_add(i32::from(w as i8) * x))
 }
 
-/// `Σ w_i · x_i` over int8 weights (stored as bytes) and int8 inputs: a plain loop over two
-/// slices, which the compiler turns into SIMD multiply-adds.
+/// Lanes of the dot products: 16 independent i32 sums, added in a fixed order at the end.
+const DOT_LANES: usize = 16;
+
+/// `Σ w_i · x_i` over int8 weights (stored as bytes) and inputs that fit in i16.
+///
+/// Sixteen independent lanes widened to i16 before the multiply: the shape of SIMD
+/// multiply-add (`pmaddwd` on x86-64, `SMLAD` on Cortex-M4), which the compiler's SLP
+/// vectoriser finds; a plain reduction loop stays scalar on baseline x86-64.
 #[inline]
-pub fn dot_i8(weights: &[u8], inputs: &[i8]) -> i32 {
-    let mut acc = 0i32;
-    for (&w, &x) in weights.iter().zip(inputs) {
-        acc = acc.wrapping_add(i32::from(w as i8) * i32::from(x));
+fn dot_lanes<T: Copy + Into<i16>>(weights: &[u8], inputs: &[T]) -> i32 {
+    let mut lanes = [0i32; DOT_LANES];
+    let (w_chunks, w_rest) = weights.as_chunks::<DOT_LANES>();
+    let (x_chunks, x_rest) = inputs.as_chunks::<DOT_LANES>();
+    for (w, x) in w_chunks.iter().zip(x_chunks) {
+        let w16: [i16; DOT_LANES] = w.map(|v| i16::from(v as i8));
+        let x16: [i16; DOT_LANES] = x.map(Into::into);
+        for k in 0..DOT_LANES {
+            lanes[k] = lanes[k].wrapping_add(i32::from(w16[k]) * i32::from(x16[k]));
+        }
+    }
+    let mut acc = lanes.iter().fold(0i32, |s, &v| s.wrapping_add(v));
+    for (&w, &x) in w_rest.iter().zip(x_rest) {
+        acc = acc.wrapping_add(i32::from(w as i8) * i32::from(x.into()));
     }
     acc
 }
 
-/// `Σ w_i · x_i` over int8 weights and int16 inputs (see [`dot_i8`]).
+/// `Σ w_i · x_i` over int8 weights (stored as bytes) and int8 inputs.
+#[inline]
+pub fn dot_i8(weights: &[u8], inputs: &[i8]) -> i32 {
+    dot_lanes(weights, inputs)
+}
+
+/// `Σ w_i · x_i` over int8 weights and int16 inputs.
 #[inline]
 pub fn dot_i16(weights: &[u8], inputs: &[i16]) -> i32 {
-    let mut acc = 0i32;
-    for (&w, &x) in weights.iter().zip(inputs) {
-        acc = acc.wrapping_add(i32::from(w as i8) * i32::from(x));
-    }
-    acc
+    dot_lanes(weights, inputs)
 }
 
 /// `round(x)` to the nearest integer, ties away from zero, saturated to i16 (NaN → 0).

@@ -41,7 +41,7 @@ impl Default for TrainConfig {
     fn default() -> Self {
         Self {
             seed: 1,
-            steps: 3000,
+            steps: 2000,
             batch: 16,
             learning_rate: 2e-3,
             eval_every: 100,
