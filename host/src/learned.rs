@@ -8,6 +8,11 @@
 //!    `office chair` → `chair`);
 //! 4. [`FALLBACK_LABEL`] (NYU40's class for objects no list names).
 //!
+//! Before these rules, labels the table lacks can be *added* to it ([`LearnedModel::extend`]):
+//! the label is embedded with all-MiniLM-L6-v2 and passed through the trained label branch
+//! (`label-branch.safetensors`, shipped beside the weights) into a new int8 table row. Without
+//! the model files the host says so and the rules above apply.
+//!
 //! The MCU only ever sees the resulting ids.
 
 use std::path::Path;
@@ -20,6 +25,12 @@ use crate::labels::{LabelVocabulary, normalise_label};
 
 /// Label of last resort, in every table built from NYU40.
 pub const FALLBACK_LABEL: &str = "otherprop";
+
+/// File name of the label branch `sgreg train` writes beside the weights.
+pub const LABEL_BRANCH_FILE: &str = "label-branch.safetensors";
+
+/// The shipped label branch (f16).
+static SHIPPED_LABEL_BRANCH: &[u8] = include_bytes!("../../weights/data/label-branch.safetensors");
 
 /// How a scene label was mapped to a table label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,22 +53,28 @@ pub struct LearnedModel {
     /// Floors, walls and ceilings of the table.
     pub classes: LabelClasses,
     fallback: u16,
+    blob: &'static [u8],
+    branch: Option<&'static [u8]>,
 }
 
 impl LearnedModel {
     /// The weights that ship in `sgreg-weights`.
     pub fn shipped() -> Result<Self> {
-        Self::new(sgreg_weights::shipped().context("the shipped weights are damaged")?)
+        Self::new(sgreg_weights::SHIPPED, Some(SHIPPED_LABEL_BRANCH))
     }
 
-    /// Weights read from `path` (kept for the life of the process).
+    /// Weights read from `path` (kept for the life of the process), with the label branch
+    /// beside it when there is one.
     pub fn from_file(path: &Path) -> Result<Self> {
+        let leak = |bytes: Vec<u8>| -> &'static [u8] { Box::leak(bytes.into_boxed_slice()) };
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        Self::new(Model::parse(bytes).with_context(|| format!("{}", path.display()))?)
+        let branch = path.parent().map(|d| d.join(LABEL_BRANCH_FILE));
+        let branch = branch.and_then(|p| std::fs::read(p).ok()).map(leak);
+        Self::new(leak(bytes), branch).with_context(|| format!("{}", path.display()))
     }
 
-    fn new(model: Model<'static>) -> Result<Self> {
+    fn new(blob: &'static [u8], branch: Option<&'static [u8]>) -> Result<Self> {
+        let model = Model::parse(blob)?;
         sgreg_core::encode::check_dims(&model)
             .map_err(|e| anyhow::anyhow!("weights do not fit this build: {e}"))?;
         let mut vocabulary = LabelVocabulary::new();
@@ -68,7 +85,71 @@ impl LearnedModel {
             .id(FALLBACK_LABEL)
             .with_context(|| format!("the label table has no {FALLBACK_LABEL:?}"))?;
         let classes = vocabulary.classes();
-        Ok(Self { model, vocabulary, classes, fallback })
+        Ok(Self { model, vocabulary, classes, fallback, blob, branch })
+    }
+
+    /// Adds every label of `labels` the table lacks (after normalisation) as a new table row:
+    /// sentence embedding → label branch → x⁰ label contribution → int8. Returns the labels
+    /// added. Fails when there is no label branch or the encoder fails.
+    pub fn extend(
+        &mut self,
+        labels: &[&str],
+        embedder: &crate::embed::LabelEmbedder,
+    ) -> Result<Vec<String>> {
+        let mut missing: Vec<String> = labels
+            .iter()
+            .map(|l| normalise_label(l))
+            .filter(|l| !l.is_empty() && self.vocabulary.id(l).is_none())
+            .collect();
+        missing.sort();
+        missing.dedup();
+        if missing.is_empty() {
+            return Ok(missing);
+        }
+        let branch =
+            self.branch.context("these weights have no label branch to add labels with")?;
+        let refs: Vec<&str> = missing.iter().map(String::as_str).collect();
+        let embeddings = embedder.embed(&refs)?;
+        let rows = label_rows(branch, &embeddings, self.model.dims.x0_scale)?;
+        let blob = sgreg_weights::write::with_extra_labels(self.blob, &missing, &rows)
+            .map_err(|e| anyhow::anyhow!("extending the label table: {e}"))?;
+        *self = Self::new(Box::leak(blob.into_boxed_slice()), Some(branch))?;
+        Ok(missing)
+    }
+}
+
+/// int8 label-table rows of `embeddings` through the f16 label branch in `branch`.
+fn label_rows(branch: &[u8], embeddings: &[Vec<f32>], x0_scale: f32) -> Result<Vec<Vec<i8>>> {
+    use candle_core::{DType, Device, Tensor};
+    let device = Device::Cpu;
+    let tensors = candle_core::safetensors::load_buffer(branch, &device)?;
+    let get = |name: &str| -> Result<Tensor> {
+        Ok(tensors
+            .get(name)
+            .with_context(|| format!("label branch has no {name}"))?
+            .to_dtype(DType::F32)?)
+    };
+    let linear = |x: &Tensor, name: &str| -> Result<Tensor> {
+        let w = get(&format!("{name}.weight"))?;
+        let b = get(&format!("{name}.bias"))?;
+        Ok(x.matmul(&w.t()?)?.broadcast_add(&b)?)
+    };
+    let dim = embeddings.first().map_or(0, Vec::len);
+    let flat: Vec<f32> = embeddings.iter().flatten().copied().collect();
+    let e = Tensor::from_vec(flat, (embeddings.len(), dim), &device)?;
+    let feature = linear(&linear(&e, "label1")?.relu()?, "label2")?;
+    let part = linear(&feature, "x0_label")?;
+    Ok(part
+        .to_vec2::<f32>()?
+        .iter()
+        .map(|r| r.iter().map(|v| (v / x0_scale).round().clamp(-128.0, 127.0) as i8).collect())
+        .collect())
+}
+
+impl LearnedModel {
+    /// The weights file the current model was parsed from (extended labels included).
+    pub fn blob(&self) -> &'static [u8] {
+        self.blob
     }
 
     /// The table id of a scene label, and how it was found.

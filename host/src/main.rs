@@ -76,6 +76,10 @@ enum Command {
         /// Weights file for --method learned (default: the shipped weights).
         #[arg(long, value_name = "FILE")]
         weights: Option<PathBuf>,
+        /// all-MiniLM-L6-v2 folder for labels the table lacks (else $SGREG_MINILM or the pip
+        /// package; without one, such labels map by the fallback rule).
+        #[arg(long, value_name = "DIR")]
+        minilm: Option<PathBuf>,
         /// Also write the result as JSON to this file ("-" for standard output only).
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -224,6 +228,39 @@ fn load_learned(
     }))
 }
 
+/// Adds the scenes' labels the table lacks to it with the sentence encoder, or says why not.
+fn add_unknown_labels(
+    learned: &mut sgreg_host::learned::LearnedModel,
+    scenes: &[&sgreg_host::scene::Scene],
+    minilm: Option<&std::path::Path>,
+) -> Result<()> {
+    let labels: Vec<&str> =
+        scenes.iter().flat_map(|s| s.nodes.iter().map(|n| n.label.as_str())).collect();
+    let mut unknown: Vec<&str> =
+        labels.iter().copied().filter(|l| learned.vocabulary.id(l).is_none()).collect();
+    unknown.sort_unstable();
+    unknown.dedup();
+    if unknown.is_empty() {
+        return Ok(());
+    }
+    match sgreg_host::embed::find_model_dir(minilm) {
+        Ok(dir) => {
+            let embedder = sgreg_host::embed::LabelEmbedder::load(&dir)?;
+            let added = learned.extend(&unknown, &embedder)?;
+            eprintln!(
+                "added {} labels to the label table with all-MiniLM-L6-v2: {added:?}",
+                added.len()
+            );
+        }
+        Err(e) => eprintln!(
+            "note: {} labels are not in the label table ({unknown:?}) and no sentence encoder \
+             was found ({e:#}); they map to their singular, head noun or \"otherprop\"",
+            unknown.len()
+        ),
+    }
+    Ok(())
+}
+
 fn run() -> Result<ExitCode> {
     match Cli::parse().command {
         Command::Demo { json } => {
@@ -252,7 +289,7 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Register { src, reference, gt, method, weights, json } => {
+        Command::Register { src, reference, gt, method, weights, minilm, json } => {
             let read = |dir: &PathBuf| {
                 sgreg_host::io::read_scene(dir)
                     .with_context(|| format!("reading scene {}", dir.display()))
@@ -260,7 +297,10 @@ fn run() -> Result<ExitCode> {
             let (src_scene, ref_scene) = (read(&src)?, read(&reference)?);
             let truth = gt.as_deref().map(sgreg_host::io::read_transform).transpose()?;
             let mut workspace = Box::new(sgreg_host::pipeline::Workspace::new());
-            let learned = load_learned(method, weights.as_deref())?;
+            let mut learned = load_learned(method, weights.as_deref())?;
+            if let Some(model) = learned.as_mut() {
+                add_unknown_labels(model, &[&src_scene, &ref_scene], minilm.as_deref())?;
+            }
             let registration = sgreg_host::pipeline::register(
                 &src_scene,
                 &ref_scene,

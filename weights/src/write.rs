@@ -80,18 +80,7 @@ pub fn to_bytes(model: &ModelData) -> Vec<u8> {
     let mut payload = Vec::new();
     push_section(&mut payload, *b"META", model.meta.as_bytes());
     push_section(&mut payload, *b"DIMS", &model.dims.to_bytes());
-    let mut names = Vec::new();
-    names.extend_from_slice(&(model.names.len() as u32).to_le_bytes());
-    let mut offset = 0u32;
-    names.extend_from_slice(&offset.to_le_bytes());
-    for n in &model.names {
-        offset += n.len() as u32;
-        names.extend_from_slice(&offset.to_le_bytes());
-    }
-    for n in &model.names {
-        names.extend_from_slice(n.as_bytes());
-    }
-    push_section(&mut payload, *b"LNAM", &names);
+    push_section(&mut payload, *b"LNAM", &names_body(&model.names));
     let mut table = Vec::new();
     table.extend_from_slice(&(model.table.len() as u32).to_le_bytes());
     table.extend_from_slice(&(model.dims.x0 as u32).to_le_bytes());
@@ -102,6 +91,64 @@ pub fn to_bytes(model: &ModelData) -> Vec<u8> {
     for (id, layer) in LayerId::ALL.iter().zip(&model.layers) {
         push_section(&mut payload, id.tag(), &linear_body(layer));
     }
+    with_header(payload)
+}
+
+/// `blob` with `names` and their label-table `rows` appended (new ids follow the old ones);
+/// every other section is copied unchanged, the hash is recomputed.
+pub fn with_extra_labels(
+    blob: &[u8],
+    names: &[String],
+    rows: &[Vec<i8>],
+) -> Result<Vec<u8>, crate::FormatError> {
+    let model = crate::Model::parse(blob)?;
+    let width = model.dims.x0;
+    if names.len() != rows.len() || rows.iter().any(|r| r.len() != width) {
+        return Err(crate::FormatError::ShapeMismatch { tag: *b"LTAB" });
+    }
+    let payload = &blob[crate::HEADER_LEN..];
+    let mut out = Vec::new();
+    let mut rest = payload;
+    while rest.len() >= 8 {
+        let tag = [rest[0], rest[1], rest[2], rest[3]];
+        let len = u32::from_le_bytes([rest[4], rest[5], rest[6], rest[7]]) as usize;
+        let body = rest.get(8..8 + len).ok_or(crate::FormatError::TruncatedSection { tag })?;
+        match &tag {
+            b"LNAM" => {
+                let mut all: Vec<String> = model.names.iter().map(String::from).collect();
+                all.extend(names.iter().cloned());
+                push_section(&mut out, tag, &names_body(&all));
+            }
+            b"LTAB" => {
+                let mut table = body.to_vec();
+                let count = model.labels.len() + rows.len();
+                table[..4].copy_from_slice(&(count as u32).to_le_bytes());
+                table.extend(rows.iter().flatten().map(|&v| v as u8));
+                push_section(&mut out, tag, &table);
+            }
+            _ => push_section(&mut out, tag, body),
+        }
+        rest = rest.get((8 + len).next_multiple_of(4)..).unwrap_or(&[]);
+    }
+    Ok(with_header(out))
+}
+
+fn names_body(names: &[String]) -> Vec<u8> {
+    let mut body = Vec::new();
+    body.extend_from_slice(&(names.len() as u32).to_le_bytes());
+    let mut offset = 0u32;
+    body.extend_from_slice(&offset.to_le_bytes());
+    for n in names {
+        offset += n.len() as u32;
+        body.extend_from_slice(&offset.to_le_bytes());
+    }
+    for n in names {
+        body.extend_from_slice(n.as_bytes());
+    }
+    body
+}
+
+fn with_header(payload: Vec<u8>) -> Vec<u8> {
     let mut out = Vec::with_capacity(44 + payload.len());
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());

@@ -212,6 +212,22 @@ impl Encoder {
         Ok(())
     }
 
+    /// Saves the label branch — the label MLP and the label columns of the x⁰ projection with
+    /// its bias — as f16 safetensors: what the host needs to add a label to the table.
+    pub fn save_label_branch(&self, path: &std::path::Path) -> Result<()> {
+        let mut tensors = std::collections::HashMap::new();
+        let half = |t: &Tensor| t.to_dtype(DType::F16);
+        for (name, l) in [("label1", &self.label1), ("label2", &self.label2)] {
+            tensors.insert(format!("{name}.weight"), half(l.w.as_tensor())?);
+            tensors.insert(format!("{name}.bias"), half(l.b.as_tensor())?);
+        }
+        let x0_label = self.x0.w.as_tensor().narrow(1, 0, LABEL_FEATURE)?;
+        tensors.insert("x0_label.weight".into(), half(&x0_label)?);
+        tensors.insert("x0_label.bias".into(), half(self.x0.b.as_tensor())?);
+        candle_core::safetensors::save(&tensors, path)?;
+        Ok(())
+    }
+
     /// Loads parameters saved by [`Self::save`].
     pub fn load(path: &std::path::Path, use_triplets: bool, device: &Device) -> Result<Self> {
         let tensors = candle_core::safetensors::load(path, device)?;
