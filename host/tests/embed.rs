@@ -44,8 +44,8 @@ fn an_unseen_label_joins_the_table_next_to_its_neighbours() {
         eprintln!("SKIPPED: {MODEL_ENV} is not set; the label-extension test did not run");
         return;
     };
-    let embedder = LabelEmbedder::load(&find_model_dir(Some(std::path::Path::new(&dir))).unwrap())
-        .unwrap();
+    let embedder =
+        LabelEmbedder::load(&find_model_dir(Some(std::path::Path::new(&dir))).unwrap()).unwrap();
     let mut learned = sgreg_host::learned::LearnedModel::shipped().unwrap();
     let before = learned.model.labels.len();
     let added = learned.extend(&["Reclining_Armchair", "chair"], &embedder).unwrap();
