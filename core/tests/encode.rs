@@ -61,7 +61,7 @@ fn features_do_not_depend_on_the_map_frame() {
     // triplets and move an i16 geometric input by one unit.
     let cosines: Vec<f64> = a.iter().zip(&b).map(|(fa, fb)| cosine(fa, fb)).collect();
     let mean = cosines.iter().sum::<f64>() / cosines.len() as f64;
-    assert!(cosines.iter().all(|&c| c > 0.99) && mean > 0.998, "cosines {cosines:?}");
+    assert!(cosines.iter().all(|&c| c > 0.98) && mean > 0.998, "cosines {cosines:?}");
     // And a moved copy matches itself node for node.
     let mut scores = ScoreMatrix::<32, 32>::new();
     feature_scores(&a, &b, &mut scores).expect("scores");

@@ -5,7 +5,7 @@ use sgreg_weights::{LayerId, Linear, Model};
 use super::quant::{
     dot, dot_i8, dot_i16, requantize_i8, round_i8, round_i16, rounding_divide_by_pot,
 };
-use super::sinusoid::{TRIPLET_EMBEDDING, embed_triplet};
+use super::sinusoid::{PER_SCALAR, TRIPLET_EMBEDDING, embed_scalar};
 use crate::graph::{SceneGraph, Triplets};
 use crate::math::exp;
 
@@ -85,11 +85,65 @@ pub struct EncoderScratch<const N: usize, const K: usize> {
     neighbour_terms: [[[i32; 3 * QKV]; 2]; N],
     message: [[i16; QKV]; N],
     qkv: [[i8; 3 * QKV]; K],
-    /// The i16 geometric embedding of each triplet of the current anchor.
-    geometry: [[i16; GEOMETRY]; K],
-    /// `(j, k)` of each triplet of the current anchor.
-    ends: [(usize, usize); K],
+    geometry: AnchorGeometry<K>,
     attention: [f32; K],
+}
+
+/// The quantized geometric inputs of the current anchor's triplets.
+#[derive(Debug, Clone)]
+struct AnchorGeometry<const K: usize> {
+    /// `(j, k)` of each triplet.
+    ends: [(usize, usize); K],
+    /// i16 `g(cos_xy)` of each triplet.
+    cos: [[i16; PER_SCALAR]; K],
+    /// Distinct first neighbours with their i16 `g(d_ij)`.
+    first: [(usize, [i16; PER_SCALAR]); K],
+    /// Distinct second neighbours with their i16 `g(d_ik)`.
+    second: [(usize, [i16; PER_SCALAR]); K],
+    /// Index into `first` of each triplet's `j`.
+    slot_j: [usize; K],
+    /// Index into `second` of each triplet's `k`.
+    slot_k: [usize; K],
+}
+
+impl<const K: usize> AnchorGeometry<K> {
+    fn new() -> Self {
+        Self {
+            ends: [(0, 0); K],
+            cos: [[0; PER_SCALAR]; K],
+            first: [(0, [0; PER_SCALAR]); K],
+            second: [(0, [0; PER_SCALAR]); K],
+            slot_j: [0; K],
+            slot_k: [0; K],
+        }
+    }
+}
+
+/// `g(s)` quantized to i16 at `unit`.
+fn quantized_embedding(s: f32, unit: f32) -> [i16; PER_SCALAR] {
+    let mut g = [0.0; PER_SCALAR];
+    embed_scalar(s, &mut g);
+    g.map(|v| round_i16(v / unit))
+}
+
+/// The slot of `node` in `slots[..*used]`, adding it with `g(distance)` when new (at most K
+/// distinct nodes: one per triplet).
+fn slot_of<const K: usize>(
+    node: usize,
+    distance: f32,
+    unit: f32,
+    slots: &mut [(usize, [i16; PER_SCALAR]); K],
+    used: &mut usize,
+) -> usize {
+    if let Some(at) = slots.iter().take(*used).position(|(n, _)| *n == node) {
+        return at;
+    }
+    let at = *used;
+    if let Some(slot) = slots.get_mut(at) {
+        *slot = (node, quantized_embedding(distance, unit));
+        *used += 1;
+    }
+    at
 }
 
 impl<const N: usize, const K: usize> Default for EncoderScratch<N, K> {
@@ -106,8 +160,7 @@ impl<const N: usize, const K: usize> EncoderScratch<N, K> {
             neighbour_terms: [[[0; 3 * QKV]; 2]; N],
             message: [[0; QKV]; N],
             qkv: [[0; 3 * QKV]; K],
-            geometry: [[0; GEOMETRY]; K],
-            ends: [(0, 0); K],
+            geometry: AnchorGeometry::new(),
             attention: [0.0; K],
         }
     }
@@ -209,27 +262,50 @@ fn attend<const N: usize, const K: usize>(
     let g_unit = model.dims.x0_scale / (1u32 << shift_g) as f32;
     let own = triplets.of(i);
     let count = own.len().min(K);
-    // Geometric inputs of every triplet first, then channel by channel over the triplets, so
-    // each weight row and requantization constant is read once per anchor.
-    for (t, (g, ends)) in own.iter().zip(scratch.geometry.iter_mut().zip(&mut scratch.ends)) {
+    // The geometric term splits by input block: `g(cos)` belongs to the triplet, while `g(d_ij)`
+    // and `g(d_ik)` depend on one neighbour only, so they are computed once per distinct
+    // neighbour in that slot (integer sums: the same accumulator as one 48-wide dot). Then the
+    // loop runs channel by channel over the triplets, reading each weight row once per anchor.
+    let geometry = &mut scratch.geometry;
+    let (mut distinct_j, mut distinct_k) = (0usize, 0usize);
+    for (at, t) in own.iter().take(count).enumerate() {
         let (j, k) = (usize::from(t.j), usize::from(t.k));
         if j >= triplets.node_count() || k >= triplets.node_count() {
             return Err(EncodeError::TripletsMismatch);
         }
-        *ends = (j, k);
-        *g = embed_triplet(&t.geometry).map(|v| round_i16(v / g_unit));
+        geometry.ends[at] = (j, k);
+        geometry.cos[at] = quantized_embedding(t.geometry.cos_xy, g_unit);
+        geometry.slot_j[at] =
+            slot_of(j, t.geometry.d_ij, g_unit, &mut geometry.first, &mut distinct_j);
+        geometry.slot_k[at] =
+            slot_of(k, t.geometry.d_ik, g_unit, &mut geometry.second, &mut distinct_k);
     }
     let tri_j = model.layer(LayerId::TriJ);
+    let mut from_first = [0i32; K];
+    let mut from_second = [0i32; K];
     for c in 0..3 * QKV {
-        let (row, multiplier, shift) = (tri_g.row(c), tri_j.multiplier(c), tri_j.shift(c));
-        for ((g, &(j, k)), slot) in
-            scratch.geometry.iter().zip(&scratch.ends).zip(scratch.qkv.iter_mut()).take(count)
-        {
-            let geometric = rounding_divide_by_pot(dot_i16(row, g), shift_g);
+        let row = tri_g.row(c);
+        let (multiplier, shift) = (tri_j.multiplier(c), tri_j.shift(c));
+        let (row_cos, rest) = row.split_at(PER_SCALAR.min(row.len()));
+        let (row_ij, row_ik) = rest.split_at(PER_SCALAR.min(rest.len()));
+        for (out, (_, g)) in from_first.iter_mut().zip(&geometry.first).take(distinct_j) {
+            *out = dot_i16(row_ij, g);
+        }
+        for (out, (_, g)) in from_second.iter_mut().zip(&geometry.second).take(distinct_k) {
+            *out = dot_i16(row_ik, g);
+        }
+        for at in 0..count {
+            let raw = dot_i16(row_cos, &geometry.cos[at])
+                .wrapping_add(from_first.get(geometry.slot_j[at]).copied().unwrap_or(0))
+                .wrapping_add(from_second.get(geometry.slot_k[at]).copied().unwrap_or(0));
+            let geometric = rounding_divide_by_pot(raw, shift_g);
+            let (j, k) = geometry.ends[at];
             let from_j = scratch.neighbour_terms.get(j).map_or(0, |t| t[0][c]);
             let from_k = scratch.neighbour_terms.get(k).map_or(0, |t| t[1][c]);
             let acc = from_j.wrapping_add(from_k).wrapping_add(geometric);
-            slot[c] = requantize_i8(acc, multiplier, shift);
+            if let Some(slot) = scratch.qkv.get_mut(at) {
+                slot[c] = requantize_i8(acc, multiplier, shift);
+            }
         }
     }
     let message = scratch.message.get_mut(i).ok_or(EncodeError::TripletsMismatch)?;
