@@ -94,6 +94,9 @@ pub enum LayerId {
     /// The box columns of the x⁰ projection, 8 → 64 (the label columns are in the table).
     X0Box,
     /// The x⁰_j columns of the triplet projection, 64 → 192 (q ‖ k ‖ v); holds the bias.
+    /// The three triplet sections share their channel scales; their output scales and
+    /// multipliers record the calibrated q, k, v ranges (the core's attention reads the int32
+    /// accumulators in f32).
     TriJ,
     /// The x⁰_k columns of the triplet projection, 64 → 192.
     TriK,

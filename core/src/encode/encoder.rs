@@ -84,7 +84,8 @@ pub struct EncoderScratch<const N: usize, const K: usize> {
     /// Per node: `TRIJ·x⁰ + bias` (first) and `TRIK·x⁰` (second), at the x⁰ accumulator scale.
     neighbour_terms: [[[i32; 3 * QKV]; 2]; N],
     message: [[i16; QKV]; N],
-    qkv: [[i8; 3 * QKV]; K],
+    /// q ‖ k ‖ v of each triplet of the current anchor, f32 (from the int32 accumulators).
+    qkv: [[f32; 3 * QKV]; K],
     geometry: AnchorGeometry<K>,
     attention: [f32; K],
 }
@@ -159,7 +160,7 @@ impl<const N: usize, const K: usize> EncoderScratch<N, K> {
             x0: [[0; X0]; N],
             neighbour_terms: [[[0; 3 * QKV]; 2]; N],
             message: [[0; QKV]; N],
-            qkv: [[0; 3 * QKV]; K],
+            qkv: [[0.0; 3 * QKV]; K],
             geometry: AnchorGeometry::new(),
             attention: [0.0; K],
         }
@@ -285,7 +286,8 @@ fn attend<const N: usize, const K: usize>(
     let mut from_second = [0i32; K];
     for c in 0..3 * QKV {
         let row = tri_g.row(c);
-        let (multiplier, shift) = (tri_j.multiplier(c), tri_j.shift(c));
+        // Real value of one accumulator unit: the three blocks share the channel's scale.
+        let unit = model.dims.x0_scale * tri_j.weight_scale(c);
         let (row_cos, rest) = row.split_at(PER_SCALAR.min(row.len()));
         let (row_ij, row_ik) = rest.split_at(PER_SCALAR.min(rest.len()));
         for (out, (_, g)) in from_first.iter_mut().zip(&geometry.first).take(distinct_j) {
@@ -304,7 +306,7 @@ fn attend<const N: usize, const K: usize>(
             let from_k = scratch.neighbour_terms.get(k).map_or(0, |t| t[1][c]);
             let acc = from_j.wrapping_add(from_k).wrapping_add(geometric);
             if let Some(slot) = scratch.qkv.get_mut(at) {
-                slot[c] = requantize_i8(acc, multiplier, shift);
+                slot[c] = acc as f32 * unit;
             }
         }
     }
@@ -313,9 +315,7 @@ fn attend<const N: usize, const K: usize>(
     if count == 0 {
         return Ok(());
     }
-    let (q_scale, k_scale, v_scale) =
-        (tri_j.out_scale(0), tri_j.out_scale(QKV), tri_j.out_scale(2 * QKV));
-    let logit_unit = q_scale * k_scale / libm::sqrtf(QKV as f32);
+    let inv_sqrt_d = 1.0 / libm::sqrtf(QKV as f32);
     // Column means of the row-softmax attention: m = Σ_t' w_t' v_t'.
     let weights = &mut scratch.attention[..count];
     weights.iter_mut().for_each(|w| *w = 0.0);
@@ -323,7 +323,7 @@ fn attend<const N: usize, const K: usize>(
     for query in qkv {
         let mut logits = [0.0f32; K];
         for (l, key) in logits.iter_mut().zip(qkv) {
-            *l = dot_i8_i8(&query[..QKV], &key[QKV..2 * QKV]) as f32 * logit_unit;
+            *l = dot_f32(&query[..QKV], &key[QKV..2 * QKV]) * inv_sqrt_d;
         }
         let logits = &mut logits[..count];
         let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
@@ -341,11 +341,31 @@ fn attend<const N: usize, const K: usize>(
     for (c, m) in message.iter_mut().enumerate() {
         let mut sum = 0.0f32;
         for (w, slot) in weights.iter().zip(qkv) {
-            sum += w * f32::from(slot[2 * QKV + c]);
+            sum += w * slot[2 * QKV + c];
         }
-        *m = round_i16(sum * inv_count * v_scale / m_unit);
+        *m = round_i16(sum * inv_count / m_unit);
     }
     Ok(())
+}
+
+/// `Σ a_i · b_i` of two f32 vectors in 8 fixed partial sums (vectorises, same bits on every
+/// platform: the summation order does not depend on the target).
+#[inline]
+fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let (a_chunks, a_rest) = a.as_chunks::<8>();
+    let (b_chunks, b_rest) = b.as_chunks::<8>();
+    for (x, y) in a_chunks.iter().zip(b_chunks) {
+        for k in 0..8 {
+            lanes[k] += x[k] * y[k];
+        }
+    }
+    let mut sum = ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3]))
+        + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]));
+    for (x, y) in a_rest.iter().zip(b_rest) {
+        sum += x * y;
+    }
+    sum
 }
 
 /// `Σ a_i · b_i` over two int8 vectors.
