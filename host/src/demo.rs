@@ -149,7 +149,10 @@ pub fn render(report: &DemoReport) -> String {
     use std::fmt::Write;
     let mut out = String::new();
     let [s, r] = report.nodes;
-    let _ = writeln!(out, "sgreg demo — coarse registration of the sample office (8 × 6 m)");
+    let _ = writeln!(
+        out,
+        "sgreg demo — coarse registration of the sample office (8 × 6 m), learned int8 encoder"
+    );
     let _ = writeln!(
         out,
         "  source view    {s:>3} nodes {:>4} edges {:>5} triplets",
@@ -217,6 +220,11 @@ pub fn render(report: &DemoReport) -> String {
         } else {
             "FAILED (needs RRE < 5°, RTE < 0.2 m)"
         }
+    );
+    let _ = writeln!(
+        out,
+        "next: `sgreg register SRC_SCENE REF_SCENE --gt T_ref_src.txt` on your own maps, \
+         `sgreg bench PAIRSET` on a pair set, `sgreg --help` for everything else"
     );
     out
 }

@@ -19,9 +19,9 @@ struct Cli {
 enum Command {
     /// Register the sample office pair that ships with sgreg and compare with its ground truth.
     ///
-    /// Runs the device pipeline of sgreg-core — edges, triplets, node descriptors, dual-softmax
-    /// matching, GNC-TLS on the matched centers — and prints the matches, the pose and its
-    /// error. Exits with status 1 when the registration misses RRE < 5° and RTE < 0.2 m.
+    /// Runs the device pipeline of sgreg-core — edges, triplets, the learned int8 node encoder
+    /// with the shipped weights, dual-softmax matching, GNC-TLS on the matched centers — and
+    /// prints the matches, the pose and its error. Exits with status 1 when the registration misses RRE < 5° and RTE < 0.2 m.
     Demo {
         /// Also write the report as JSON to this file ("-" for standard output).
         #[arg(long, value_name = "FILE")]
@@ -32,8 +32,8 @@ enum Command {
     ///
     /// PAIRSET is a folder with pairs.txt, gt/ and scenes/ (the interchange layout), a pair
     /// folder with src/, ref/ and T_ref_src.txt, or a folder of pair folders. Scenes may be in
-    /// the interchange layout or FM-Fusion's. Until the learned encoder lands, the registration
-    /// is the core's training-free baseline (descriptor + dual softmax + GNC on centers).
+    /// the interchange layout or FM-Fusion's. The registration is the learned encoder's by
+    /// default (see --method).
     Bench {
         /// The pair set folder.
         pairset: PathBuf,
