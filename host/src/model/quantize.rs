@@ -50,11 +50,8 @@ pub struct Ranges {
     k: f32,
     v: f32,
     message: f32,
-    features: Vec3Max,
+    features: f32,
 }
-
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Vec3Max(f32);
 
 fn max_abs(t: &Tensor) -> Result<f32> {
     Ok(t.abs()?.flatten_all()?.max(0)?.to_scalar::<f32>()?)
@@ -75,7 +72,7 @@ pub fn calibrate(encoder: &Encoder, embeddings: &Tensor, pairs: &[&PairExample])
         up(&mut r.k, max_abs(&a.qkv.narrow(2, QKV, QKV)?)?);
         up(&mut r.v, max_abs(&a.qkv.narrow(2, 2 * QKV, QKV)?)?);
         up(&mut r.message, max_abs(&a.message)?);
-        up(&mut r.features.0, max_abs(&a.features)?);
+        up(&mut r.features, max_abs(&a.features)?);
     }
     Ok(r)
 }
@@ -228,7 +225,7 @@ pub fn quantize(
     let tri_k = triplet.section(X0..2 * X0, x0_scale, None, &qkv_scales);
     let tri_g = triplet.section(2 * X0..2 * X0 + GEOMETRY, g_scale, None, &qkv_scales);
     let project = ChannelQuant::new(rows(&encoder.project)?);
-    let out_scale = vec![scale_of(ranges.features.0); FEATURE];
+    let out_scale = vec![scale_of(ranges.features); FEATURE];
     let m_scale = x0_scale / (1u32 << shift_m) as f32;
     let prj_0 = project.section(0..X0, x0_scale, Some(&encoder.project.bias()?), &out_scale);
     let prj_m = project.section(X0..FEATURE, m_scale, None, &out_scale);
