@@ -70,6 +70,9 @@ enum Command {
         /// Ground-truth T_ref_src (4 lines of 4 numbers) to score the estimate against.
         #[arg(long, value_name = "FILE")]
         gt: Option<PathBuf>,
+        /// Coarse (node matches → pose) or dense (adds point matching; not built yet).
+        #[arg(long, value_enum, default_value = "coarse")]
+        mode: sgreg_host::bench::Mode,
         /// How node matches are proposed (see `sgreg bench --help`).
         #[arg(long, value_enum, default_value = "learned")]
         method: sgreg_host::pipeline::CoarseMethod,
@@ -289,7 +292,12 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Register { src, reference, gt, method, weights, minilm, json } => {
+        Command::Register { src, reference, gt, mode, method, weights, minilm, json } => {
+            anyhow::ensure!(
+                mode == sgreg_host::bench::Mode::Coarse,
+                "--mode dense needs the dense point-matching pipeline, which is not built yet; \
+                 use --mode coarse"
+            );
             let read = |dir: &PathBuf| {
                 sgreg_host::io::read_scene(dir)
                     .with_context(|| format!("reading scene {}", dir.display()))

@@ -39,3 +39,11 @@ fn help_explains_the_commands() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("demo") && text.contains("T_ref_src"), "{text}");
 }
+
+#[test]
+fn register_dense_mode_says_it_is_not_built_yet() {
+    let out = sgreg(&["register", "/nonexistent/src", "/nonexistent/ref", "--mode", "dense"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("--mode dense") && err.contains("use --mode coarse"), "{err}");
+}
