@@ -118,32 +118,13 @@ impl LearnedModel {
     }
 }
 
-/// int8 label-table rows of `embeddings` through the f16 label branch in `branch`.
+/// int8 label-table rows of `embeddings` through the label branch saved in `branch`.
 fn label_rows(branch: &[u8], embeddings: &[Vec<f32>], x0_scale: f32) -> Result<Vec<Vec<i8>>> {
-    use candle_core::{DType, Device, Tensor};
-    let device = Device::Cpu;
-    let tensors = candle_core::safetensors::load_buffer(branch, &device)?;
-    let get = |name: &str| -> Result<Tensor> {
-        Ok(tensors
-            .get(name)
-            .with_context(|| format!("label branch has no {name}"))?
-            .to_dtype(DType::F32)?)
-    };
-    let linear = |x: &Tensor, name: &str| -> Result<Tensor> {
-        let w = get(&format!("{name}.weight"))?;
-        let b = get(&format!("{name}.bias"))?;
-        Ok(x.matmul(&w.t()?)?.broadcast_add(&b)?)
-    };
+    let device = candle_core::Device::Cpu;
     let dim = embeddings.first().map_or(0, Vec::len);
     let flat: Vec<f32> = embeddings.iter().flatten().copied().collect();
-    let e = Tensor::from_vec(flat, (embeddings.len(), dim), &device)?;
-    let feature = linear(&linear(&e, "label1")?.relu()?, "label2")?;
-    let part = linear(&feature, "x0_label")?;
-    Ok(part
-        .to_vec2::<f32>()?
-        .iter()
-        .map(|r| r.iter().map(|v| (v / x0_scale).round().clamp(-128.0, 127.0) as i8).collect())
-        .collect())
+    let e = candle_core::Tensor::from_vec(flat, (embeddings.len(), dim), &device)?;
+    crate::model::net::LabelBranch::load(branch, &device)?.table_rows(&e, x0_scale)
 }
 
 impl LearnedModel {

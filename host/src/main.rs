@@ -15,6 +15,21 @@ struct Cli {
     command: Command,
 }
 
+/// How `bench` and `register` register a pair.
+#[derive(Debug, clap::Args)]
+struct RegistrationArgs {
+    /// Coarse (node matches → pose) or dense (adds point matching; not built yet).
+    #[arg(long, value_enum, default_value = "coarse")]
+    mode: sgreg_host::bench::Mode,
+    /// How node matches are proposed: the learned int8 encoder, the core's training-free
+    /// descriptors, or label-equality candidates pruned by an exact maximum clique.
+    #[arg(long, value_enum, default_value = "learned")]
+    method: sgreg_host::pipeline::CoarseMethod,
+    /// Weights file for --method learned (default: the weights shipped in sgreg-weights).
+    #[arg(long, value_name = "FILE")]
+    weights: Option<PathBuf>,
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Register the sample office pair that ships with sgreg and compare with its ground truth.
@@ -37,16 +52,8 @@ enum Command {
     Bench {
         /// The pair set folder.
         pairset: PathBuf,
-        /// Coarse (node matches → pose) or dense (adds point matching).
-        #[arg(long, value_enum, default_value = "coarse")]
-        mode: sgreg_host::bench::Mode,
-        /// How node matches are proposed: the learned int8 encoder, the core's training-free
-        /// descriptors, or label-equality candidates pruned by an exact maximum clique.
-        #[arg(long, value_enum, default_value = "learned")]
-        method: sgreg_host::pipeline::CoarseMethod,
-        /// Weights file for --method learned (default: the weights shipped in sgreg-weights).
-        #[arg(long, value_name = "FILE")]
-        weights: Option<PathBuf>,
+        #[command(flatten)]
+        registration: RegistrationArgs,
         /// Only pairs whose source scene name starts with one of these prefixes
         /// (comma-separated, e.g. scene0004,scene0005 for the validation scenes).
         #[arg(long, value_delimiter = ',', value_name = "PREFIX")]
@@ -70,15 +77,8 @@ enum Command {
         /// Ground-truth T_ref_src (4 lines of 4 numbers) to score the estimate against.
         #[arg(long, value_name = "FILE")]
         gt: Option<PathBuf>,
-        /// Coarse (node matches → pose) or dense (adds point matching; not built yet).
-        #[arg(long, value_enum, default_value = "coarse")]
-        mode: sgreg_host::bench::Mode,
-        /// How node matches are proposed (see `sgreg bench --help`).
-        #[arg(long, value_enum, default_value = "learned")]
-        method: sgreg_host::pipeline::CoarseMethod,
-        /// Weights file for --method learned (default: the shipped weights).
-        #[arg(long, value_name = "FILE")]
-        weights: Option<PathBuf>,
+        #[command(flatten)]
+        registration: RegistrationArgs,
         /// all-MiniLM-L6-v2 folder for labels the table lacks (else $SGREG_MINILM or the pip
         /// package; without one, such labels map by the fallback rule).
         #[arg(long, value_name = "DIR")]
@@ -271,7 +271,8 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::demo::render(&report), &report.to_json(), json.as_deref())?;
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
-        Command::Bench { pairset, mode, method, weights, scenes, json } => {
+        Command::Bench { pairset, registration, scenes, json } => {
+            let RegistrationArgs { mode, method, weights } = registration;
             let mut set = sgreg_host::io::PairSet::open(&pairset)
                 .with_context(|| format!("opening pair set {}", pairset.display()))?;
             if !scenes.is_empty() {
@@ -292,7 +293,8 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Register { src, reference, gt, mode, method, weights, minilm, json } => {
+        Command::Register { src, reference, gt, registration, minilm, json } => {
+            let RegistrationArgs { mode, method, weights } = registration;
             anyhow::ensure!(
                 mode == sgreg_host::bench::Mode::Coarse,
                 "--mode dense needs the dense point-matching pipeline, which is not built yet; \

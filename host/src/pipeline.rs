@@ -89,6 +89,16 @@ pub enum CoarseMethod {
 /// Pairwise tolerance of the coarse-only clique on node centers, metres (δ = 1.0 m, edge < 2δ).
 pub const CENTER_CLIQUE_THRESHOLD_M: f32 = 2.0;
 
+/// The shipped model, parsed and hash-checked once per process.
+fn shipped_model() -> Result<&'static crate::learned::LearnedModel> {
+    static SHIPPED: std::sync::OnceLock<crate::learned::LearnedModel> = std::sync::OnceLock::new();
+    if let Some(model) = SHIPPED.get() {
+        return Ok(model);
+    }
+    let model = crate::learned::LearnedModel::shipped()?;
+    Ok(SHIPPED.get_or_init(|| model))
+}
+
 /// Coarse registration of `src` onto `reference` (estimates `T_ref_src`) by `method`;
 /// `learned` is the model of [`CoarseMethod::Learned`] (the shipped weights when `None`).
 pub fn register(
@@ -101,12 +111,7 @@ pub fn register(
     match method {
         CoarseMethod::Learned => match learned {
             Some(model) => register_learned(src, reference, workspace, model),
-            None => register_learned(
-                src,
-                reference,
-                workspace,
-                &crate::learned::LearnedModel::shipped()?,
-            ),
+            None => register_learned(src, reference, workspace, shipped_model()?),
         },
         CoarseMethod::Descriptor => register_coarse(src, reference, workspace),
         CoarseMethod::LabelClique => Ok(register_label_clique(src, reference)),

@@ -3,15 +3,20 @@
 
 use sgreg_host::embed::{LabelEmbedder, MODEL_ENV, find_model_dir};
 
-#[test]
-fn label_embeddings_are_384_d_deterministic_and_semantic() {
+/// The encoder from `$SGREG_MINILM`, or `None` (saying which test did not run).
+fn embedder(test: &str) -> Option<LabelEmbedder> {
     let Some(dir) = std::env::var_os(MODEL_ENV) else {
         assert!(std::env::var_os("CI").is_none(), "CI must set {MODEL_ENV}");
-        eprintln!("SKIPPED: {MODEL_ENV} is not set; the embedding test did not run");
-        return;
+        eprintln!("SKIPPED: {MODEL_ENV} is not set; the {test} test did not run");
+        return None;
     };
     let dir = find_model_dir(Some(std::path::Path::new(&dir))).unwrap();
-    let embedder = LabelEmbedder::load(&dir).unwrap();
+    Some(LabelEmbedder::load(&dir).unwrap())
+}
+
+#[test]
+fn label_embeddings_are_384_d_deterministic_and_semantic() {
+    let Some(embedder) = embedder("embedding") else { return };
     let labels =
         ["chair", "armchair", "ceiling", "office chair", "a long label with many tokens in it"];
     let v = embedder.embed(&labels).unwrap();
@@ -39,13 +44,7 @@ fn a_missing_model_is_a_clear_error() {
 
 #[test]
 fn an_unseen_label_joins_the_table_next_to_its_neighbours() {
-    let Some(dir) = std::env::var_os(MODEL_ENV) else {
-        assert!(std::env::var_os("CI").is_none(), "CI must set {MODEL_ENV}");
-        eprintln!("SKIPPED: {MODEL_ENV} is not set; the label-extension test did not run");
-        return;
-    };
-    let embedder =
-        LabelEmbedder::load(&find_model_dir(Some(std::path::Path::new(&dir))).unwrap()).unwrap();
+    let Some(embedder) = embedder("label-extension") else { return };
     let mut learned = sgreg_host::learned::LearnedModel::shipped().unwrap();
     let before = learned.model.labels.len();
     let added = learned.extend(&["Reclining_Armchair", "chair"], &embedder).unwrap();

@@ -386,11 +386,4 @@ impl<'a> Model<'a> {
     pub fn meta_value(&self, key: &str) -> Option<&'a str> {
         self.meta.lines().find_map(|l| l.strip_prefix(key)?.strip_prefix('='))
     }
-
-    /// The first 8 bytes of the payload hash: what coarse messages carry to tell weights apart.
-    pub fn short_hash(&self) -> [u8; 8] {
-        let mut out = [0u8; 8];
-        out.copy_from_slice(&self.hash[..8]);
-        out
-    }
 }

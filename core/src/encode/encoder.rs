@@ -165,17 +165,6 @@ impl<const N: usize, const K: usize> EncoderScratch<N, K> {
             attention: [0.0; K],
         }
     }
-
-    /// x⁰ of node `i` after the last [`encode`] (int8 at `dims.x0_scale`).
-    pub fn x0(&self, i: usize) -> Option<&[i8; X0]> {
-        self.x0.get(i)
-    }
-
-    /// The attention message of node `i` after the last [`encode`] (i16 at
-    /// `x0_scale / 2^shift_m`).
-    pub fn message(&self, i: usize) -> Option<&[i16; QKV]> {
-        self.message.get(i)
-    }
 }
 
 /// Requantized outputs of `layer` over integer `inputs` plus its bias, into `out`.

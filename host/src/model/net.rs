@@ -212,20 +212,13 @@ impl Encoder {
         Ok(())
     }
 
-    /// Saves the label branch — the label MLP and the label columns of the x⁰ projection with
-    /// its bias — as f16 safetensors: what the host needs to add a label to the table.
-    pub fn save_label_branch(&self, path: &std::path::Path) -> Result<()> {
-        let mut tensors = std::collections::HashMap::new();
-        let half = |t: &Tensor| t.to_dtype(DType::F16);
-        for (name, l) in [("label1", &self.label1), ("label2", &self.label2)] {
-            tensors.insert(format!("{name}.weight"), half(l.w.as_tensor())?);
-            tensors.insert(format!("{name}.bias"), half(l.b.as_tensor())?);
-        }
-        let x0_label = self.x0.w.as_tensor().narrow(1, 0, LABEL_FEATURE)?;
-        tensors.insert("x0_label.weight".into(), half(&x0_label)?);
-        tensors.insert("x0_label.bias".into(), half(self.x0.b.as_tensor())?);
-        candle_core::safetensors::save(&tensors, path)?;
-        Ok(())
+    /// The label branch of these parameters (shares their storage).
+    pub fn label_branch(&self) -> Result<LabelBranch> {
+        let x0_label = LinearVars {
+            w: Var::from_tensor(&self.x0.w.as_tensor().narrow(1, 0, LABEL_FEATURE)?.contiguous()?)?,
+            b: self.x0.b.clone(),
+        };
+        Ok(LabelBranch { label1: self.label1.clone(), label2: self.label2.clone(), x0_label })
     }
 
     /// Loads parameters saved by [`Self::save`].
@@ -299,27 +292,83 @@ impl Encoder {
     }
 }
 
+/// The label branch: the label MLP and the label columns of the x⁰ projection with its bias.
+/// It maps a sentence embedding to the label's contribution to x⁰ — a label-table row — and is
+/// all the host needs to add a label to the table.
+#[derive(Debug, Clone)]
+pub struct LabelBranch {
+    /// Label MLP, first layer (384 → 256, ReLU).
+    pub label1: LinearVars,
+    /// Label MLP, second layer (256 → 64).
+    pub label2: LinearVars,
+    /// The label columns of the x⁰ projection (64 → 64) and the projection's bias.
+    pub x0_label: LinearVars,
+}
+
+impl LabelBranch {
+    /// Each label's contribution to x⁰ (`labels × 384` → `labels × 64`, bias included).
+    pub fn x0_part(&self, embeddings: &Tensor) -> Result<Tensor> {
+        let feature = self.label2.forward(&self.label1.forward(embeddings)?.relu()?)?;
+        self.x0_label.forward(&feature)
+    }
+
+    /// The int8 label-table rows of `embeddings` at `x0_scale`.
+    pub fn table_rows(&self, embeddings: &Tensor, x0_scale: f32) -> Result<Vec<Vec<i8>>> {
+        Ok(quantize_rows(&self.x0_part(embeddings)?, x0_scale)?)
+    }
+
+    /// Saves the branch as f16 safetensors (`label1`, `label2`, `x0_label`).
+    pub fn save(&self, path: &std::path::Path) -> Result<()> {
+        let mut tensors = std::collections::HashMap::new();
+        for (name, l) in self.named() {
+            tensors.insert(format!("{name}.weight"), l.w.as_tensor().to_dtype(DType::F16)?);
+            tensors.insert(format!("{name}.bias"), l.b.as_tensor().to_dtype(DType::F16)?);
+        }
+        candle_core::safetensors::save(&tensors, path)?;
+        Ok(())
+    }
+
+    /// Loads a branch saved by [`Self::save`] from its bytes, as f32.
+    pub fn load(bytes: &[u8], device: &Device) -> Result<Self> {
+        let tensors = candle_core::safetensors::load_buffer(bytes, device)?;
+        let get = |name: &str| -> Result<Var> {
+            let t =
+                tensors.get(name).ok_or_else(|| anyhow::anyhow!("label branch has no {name}"))?;
+            Ok(Var::from_tensor(&t.to_dtype(DType::F32)?)?)
+        };
+        let layer = |name: &str| -> Result<LinearVars> {
+            Ok(LinearVars { w: get(&format!("{name}.weight"))?, b: get(&format!("{name}.bias"))? })
+        };
+        Ok(Self {
+            label1: layer("label1")?,
+            label2: layer("label2")?,
+            x0_label: layer("x0_label")?,
+        })
+    }
+
+    fn named(&self) -> [(&'static str, &LinearVars); 3] {
+        [("label1", &self.label1), ("label2", &self.label2), ("x0_label", &self.x0_label)]
+    }
+}
+
+/// Label-table rows: `part / x0_scale` rounded and clamped to int8.
+pub fn quantize_rows(part: &Tensor, x0_scale: f32) -> candle_core::Result<Vec<Vec<i8>>> {
+    Ok(part
+        .to_vec2::<f32>()?
+        .iter()
+        .map(|r| r.iter().map(|v| (v / x0_scale).round().clamp(-128.0, 127.0) as i8).collect())
+        .collect())
+}
+
 /// `log Σ exp` along `dim`, keeping it.
 fn logsumexp(x: &Tensor, dim: usize) -> Result<Tensor> {
     let max = x.max_keepdim(dim)?.detach();
     Ok(x.broadcast_sub(&max)?.exp()?.sum_keepdim(dim)?.log()?.broadcast_add(&max)?)
 }
 
-/// Padded source/reference feature blocks and masks of a batch of pairs.
-pub struct PairBlocks {
-    /// `pairs × rows × 128`.
-    pub src: Tensor,
-    /// `pairs × cols × 128`.
-    pub reference: Tensor,
-    /// Additive mask, 0 on real rows and −10⁴ on padding, `pairs × rows × 1`.
-    pub row_bias: Tensor,
-    /// Same for columns, `pairs × 1 × cols`.
-    pub col_bias: Tensor,
-}
-
 /// Log of the dual-softmax assignment `log A = log softmax_row(S) + log softmax_col(S)`,
 /// `S = ⟨y_i, y_j⟩ / √d`, for every pair of the batch (graphs `2p` and `2p + 1`).
-pub fn log_assignment(features: &Tensor, batch: &GraphBatch) -> Result<(Tensor, PairBlocks)> {
+pub fn log_assignment(features: &Tensor, batch: &GraphBatch) -> Result<Tensor> {
     let device = features.device();
     let pairs = batch.sizes.len() / 2;
     let rows = (0..pairs).map(|p| batch.sizes[2 * p]).max().unwrap_or(0);
@@ -356,7 +405,7 @@ pub fn log_assignment(features: &Tensor, batch: &GraphBatch) -> Result<(Tensor, 
     let by_col = scores.broadcast_add(&row_bias)?;
     let log_row = by_row.broadcast_sub(&logsumexp(&by_row, 2)?)?;
     let log_col = by_col.broadcast_sub(&logsumexp(&by_col, 1)?)?;
-    Ok(((log_row + log_col)?, PairBlocks { src, reference, row_bias, col_bias }))
+    Ok((log_row + log_col)?)
 }
 
 /// The published loss: `−Σ w log A_ij / Σ w` over the positives of every pair.

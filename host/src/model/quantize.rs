@@ -15,7 +15,7 @@ use sgreg_weights::Dims;
 use sgreg_weights::write::{LinearData, ModelData, to_bytes};
 
 use super::dataset::{K, PairExample};
-use super::net::{Encoder, GraphBatch, LinearVars};
+use super::net::{Encoder, GraphBatch, LinearVars, quantize_rows};
 use super::train::TrainConfig;
 use super::vocab::Vocabulary;
 use crate::embed::ENCODER_NAME;
@@ -161,16 +161,8 @@ pub fn quantize(
 ) -> Result<Vec<u8>> {
     let ranges = calibrate(encoder, embeddings, calibration)?;
     // The label part of x⁰ for every label of the vocabulary (bias included).
-    let label_feature = encoder.label_feature(embeddings)?;
+    let label_part = encoder.label_branch()?.x0_part(embeddings)?;
     let x0_rows = rows(&encoder.x0)?;
-    let x0_bias = encoder.x0.bias()?;
-    let label_w = Tensor::new(
-        x0_rows.iter().map(|r| r[..64].to_vec()).collect::<Vec<_>>(),
-        embeddings.device(),
-    )?;
-    let label_part = label_feature
-        .matmul(&label_w.t()?)?
-        .broadcast_add(&Tensor::new(x0_bias.as_slice(), embeddings.device())?)?;
     let label_range = max_abs(&label_part)?;
     let x0_scale = scale_of(ranges.x0.max(label_range));
     let shift_g = i16_shift(1.0, x0_scale);
@@ -189,11 +181,7 @@ pub fn quantize(
         extent_scale: EXTENT_SCALE,
         x0_scale,
     };
-    let table: Vec<Vec<i8>> = label_part
-        .to_vec2::<f32>()?
-        .iter()
-        .map(|r| r.iter().map(|v| (v / x0_scale).round().clamp(-128.0, 127.0) as i8).collect())
-        .collect();
+    let table = quantize_rows(&label_part, x0_scale)?;
 
     let (h_scale, fb_scale) = (scale_of(ranges.box_hidden), scale_of(ranges.box_feature));
     let box1 = ChannelQuant::new(rows(&encoder.box1)?).section(

@@ -144,7 +144,7 @@ pub fn run(job: &TrainJob) -> Result<TrainOutcome> {
     let bytes =
         super::quantize::quantize(&encoder, &built, &embeddings, &calibration, &job.config)?;
     std::fs::write(&weights, &bytes).with_context(|| format!("writing {}", weights.display()))?;
-    encoder.save_label_branch(&job.out.join(crate::learned::LABEL_BRANCH_FILE))?;
+    encoder.label_branch()?.save(&job.out.join(crate::learned::LABEL_BRANCH_FILE))?;
     let model = sgreg_weights::Model::parse(&bytes)
         .map_err(|e| anyhow::anyhow!("the written weights do not parse: {e}"))?;
     let scenes = validation_scenes(&job.data.join("scannet-pairs"))?;

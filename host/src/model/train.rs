@@ -79,7 +79,7 @@ fn batch_loss(encoder: &Encoder, pairs: &[&PairExample], embeddings: &Tensor) ->
     let graphs: Vec<_> = pairs.iter().flat_map(|p| [&p.src, &p.reference]).collect();
     let batch = GraphBatch::new(&graphs, embeddings.device())?;
     let activations = encoder.forward(&batch, embeddings)?;
-    let (log_a, _) = log_assignment(&activations.features, &batch)?;
+    let log_a = log_assignment(&activations.features, &batch)?;
     match_loss(&log_a, pairs)
 }
 

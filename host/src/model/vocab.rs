@@ -98,9 +98,9 @@ pub fn build(dir: &Path, embedder: &LabelEmbedder, extra: &[&str]) -> Result<Voc
             ram.push(name);
         }
     }
-    let indoor = embeddings.clone();
+    let indoor = embeddings.len();
     for (name, e) in ram.iter().zip(embed_all(embedder, &ram)?) {
-        if indoor.iter().any(|x| cosine(x, &e) >= RAM_INDOOR_COSINE) {
+        if embeddings[..indoor].iter().any(|x| cosine(x, &e) >= RAM_INDOOR_COSINE) {
             names.push(name.clone());
             embeddings.push(e);
         }
