@@ -23,20 +23,78 @@ fn brute_force_clique_size(g: &BitGraph) -> usize {
     best
 }
 
+/// Maximum clique size by Bron–Kerbosch with Tomita pivoting over plain adjacency lists: an
+/// independent reference for graphs too large for brute force.
+fn bron_kerbosch_clique_size(g: &BitGraph) -> usize {
+    fn recurse(g: &BitGraph, size: usize, p: Vec<usize>, x: Vec<usize>, best: &mut usize) {
+        if p.is_empty() {
+            *best = (*best).max(size);
+            return;
+        }
+        if size + p.len() <= *best {
+            return;
+        }
+        let pivot = p
+            .iter()
+            .chain(&x)
+            .copied()
+            .max_by_key(|&u| p.iter().filter(|&&v| g.has_edge(u, v)).count())
+            .expect("p is not empty");
+        let (mut p, mut x) = (p, x);
+        for v in p.clone().into_iter().filter(|&v| !g.has_edge(pivot, v)) {
+            let next_p = p.iter().copied().filter(|&u| g.has_edge(u, v)).collect();
+            let next_x = x.iter().copied().filter(|&u| g.has_edge(u, v)).collect();
+            recurse(g, size + 1, next_p, next_x, best);
+            p.retain(|&u| u != v);
+            x.push(v);
+        }
+    }
+    let mut best = 0;
+    recurse(g, 0, (0..g.len()).collect(), Vec::new(), &mut best);
+    best
+}
+
+fn random_graph(n: usize, density: f64, seed: u64) -> BitGraph {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut g = BitGraph::new(n);
+    for a in 0..n {
+        for b in a + 1..n {
+            if rng.random_bool(density) {
+                g.add_edge(a, b);
+            }
+        }
+    }
+    g
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 60, rng_seed: RngSeed::Fixed(7), failure_persistence: None, ..Config::default() })]
+
+    /// Medium graphs, where the greedy bound is often short and the per-vertex search must
+    /// find the rest; a planted clique on a random subset makes the bound sometimes right.
+    #[test]
+    fn the_clique_is_maximum_on_medium_graphs(n in 20usize..90, density in 0.1f64..0.9, planted in 0usize..20, seed in any::<u64>()) {
+        let mut g = random_graph(n, density, seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+        let members: Vec<usize> = (0..n).filter(|_| rng.random_bool(planted as f64 / n as f64)).collect();
+        for (i, &a) in members.iter().enumerate() {
+            for &b in &members[i + 1..] {
+                g.add_edge(a, b);
+            }
+        }
+        let found = max_clique(&g, &[], u64::MAX);
+        prop_assert!(found.exact);
+        prop_assert!(is_clique(&g, &found.vertices));
+        prop_assert_eq!(found.vertices.len(), bron_kerbosch_clique_size(&g));
+    }
+}
+
 proptest! {
     #![proptest_config(Config { cases: 300, rng_seed: RngSeed::Fixed(42), failure_persistence: None, ..Config::default() })]
 
     #[test]
     fn the_clique_is_maximum_on_small_graphs(n in 1usize..15, density in 0.05f64..0.95, seed in any::<u64>()) {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut g = BitGraph::new(n);
-        for a in 0..n {
-            for b in a + 1..n {
-                if rng.random_bool(density) {
-                    g.add_edge(a, b);
-                }
-            }
-        }
+        let g = random_graph(n, density, seed);
         let found = max_clique(&g, &[], u64::MAX);
         prop_assert!(found.exact);
         prop_assert!(is_clique(&g, &found.vertices));

@@ -13,8 +13,10 @@ use super::bitgraph::{BitGraph, ones};
 
 /// Word operations allowed for the many-seed greedy lower bound.
 const GREEDY_BUDGET: usize = 40_000_000;
-/// Seeds tried after the last improvement of the greedy lower bound.
-const GREEDY_PATIENCE: usize = 256;
+/// Seeds tried after the last improvement of the greedy lower bound by degree (cheap, usually
+/// right on synthetic sets) and by core number (the fallback for weak bounds).
+const DEGREE_PATIENCE: usize = 32;
+const CORE_PATIENCE: usize = 256;
 
 /// A maximum clique and how it was found.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -32,27 +34,43 @@ pub struct Clique {
 /// The maximum clique of `graph`. `known` is a clique already known (the previous pyramid
 /// level's, say); it is used as the lower bound when it is a clique and ignored otherwise.
 /// `node_limit` caps the search (use `u64::MAX` for no cap).
+///
+/// Steps: a greedy lower bound `b` (by degree, and by core number when the degree one is
+/// weak); the `b`-core (a larger clique has every member of degree ≥ `b`); then, as in PMC,
+/// one subproblem per core vertex in greedy order over its neighbours later in that order,
+/// each peeled to its own `b − 1`-core and searched with colouring bounds.
 pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique {
-    let n = graph.len();
-    if n == 0 {
-        return Clique { vertices: Vec::new(), exact: true, nodes: 0, lower_bound: 0 };
-    }
-    let core = core_numbers(graph);
-    let mut best = greedy(graph, &core);
+    let degree: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
+    let mut order: Vec<usize> = (0..graph.len()).collect();
+    order.sort_by_key(|&v| (std::cmp::Reverse(degree[v]), v));
+    let mut best = greedy(graph, &order, &degree, DEGREE_PATIENCE);
     if is_clique(graph, known) && known.len() > best.len() {
         best = known.to_vec();
     }
-    let lower_bound = best.len();
-    // A clique larger than `best` needs every member's core number ≥ best.len().
-    let mut candidates = vec![0u64; graph.words()];
-    for v in (0..n).filter(|&v| core[v] >= best.len()) {
-        candidates[v / 64] |= 1 << (v % 64);
+    let mut in_core = k_core(graph, &degree, best.len());
+    if in_core.iter().filter(|&&m| m).count() > 2 * best.len() {
+        // The bound is weak next to the core it leaves (dense real FPFH graphs): greedy again
+        // by core number, which starts from the densest region.
+        let core = core_numbers(graph);
+        order.sort_by_key(|&v| (std::cmp::Reverse(core[v]), std::cmp::Reverse(degree[v]), v));
+        let by_core = greedy(graph, &order, &core, CORE_PATIENCE);
+        if by_core.len() > best.len() {
+            best = by_core;
+        }
+        in_core = core.iter().map(|&c| c >= best.len()).collect();
     }
-    let mut search = Search { graph, best, nodes: 0, node_limit, aborted: false };
-    search.expand(&mut Vec::new(), candidates);
-    let mut vertices = search.best;
+    let lower_bound = best.len();
+    order.retain(|&v| in_core[v]);
+    let mut search =
+        Search { graph, best_len: lower_bound, found: None, nodes: 0, node_limit, aborted: false };
+    // Nothing larger than `best` fits in a core of at most best.len() vertices.
+    if order.len() > lower_bound {
+        search.solve_per_vertex(&order);
+    }
+    let (exact, nodes) = (!search.aborted, search.nodes);
+    let mut vertices = search.found.unwrap_or(best);
     vertices.sort_unstable();
-    Clique { vertices, exact: !search.aborted, nodes: search.nodes, lower_bound }
+    Clique { vertices, exact, nodes, lower_bound }
 }
 
 /// True when every pair of `vertices` is adjacent (and all are vertices of the graph).
@@ -62,6 +80,46 @@ pub fn is_clique(graph: &BitGraph, vertices: &[usize]) -> bool {
             .iter()
             .enumerate()
             .all(|(i, &a)| vertices[i + 1..].iter().all(|&b| graph.has_edge(a, b)))
+}
+
+/// Membership of the `k`-core (every member keeps ≥ `k` neighbours among members).
+fn k_core(graph: &BitGraph, degree: &[usize], k: usize) -> Vec<bool> {
+    let mut degree = degree.to_vec();
+    let mut member: Vec<bool> = degree.iter().map(|&d| d >= k).collect();
+    let mut queue: Vec<usize> = (0..graph.len()).filter(|&v| !member[v]).collect();
+    while let Some(v) = queue.pop() {
+        for u in ones(graph.row(v)) {
+            if member[u] {
+                degree[u] -= 1;
+                if degree[u] < k {
+                    member[u] = false;
+                    queue.push(u);
+                }
+            }
+        }
+    }
+    member
+}
+
+/// Peels `candidates` (the later neighbours of a vertex that joins any clique found) to the
+/// vertices with ≥ `best − 1` neighbours among them; true when ≥ `best` remain, i.e. when a
+/// clique larger than `best` is still possible.
+fn peel(graph: &BitGraph, candidates: &mut [u64], best: usize) -> bool {
+    loop {
+        let size = count(candidates);
+        if size < best {
+            return false;
+        }
+        let snapshot = candidates.to_vec();
+        for u in ones(&snapshot) {
+            if count_and(graph.row(u), candidates) + 1 < best {
+                candidates[u / 64] &= !(1 << (u % 64));
+            }
+        }
+        if count(candidates) == size {
+            return true;
+        }
+    }
 }
 
 /// Core number of every vertex (Batagelj–Zaversnik peeling with degree buckets).
@@ -85,8 +143,8 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
         sorted[position[v]] = v;
         fill[degree[v]] += 1;
     }
-    for i in 0..n {
-        let v = sorted[i];
+    for k in 0..n {
+        let v = sorted[k];
         for u in ones(graph.row(v)) {
             if degree[u] > degree[v] {
                 // Move u to the front of its bucket, then shrink the bucket by one.
@@ -106,25 +164,21 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
     degree
 }
 
-/// Greedy cliques from many seeds, highest core first: each takes, in (core, degree) order,
-/// every vertex adjacent to all it has taken. Stops when no remaining seed's core can beat the
-/// best, after [`GREEDY_PATIENCE`] seeds without improvement, or after a fixed budget of word
-/// operations (all deterministic, unlike a time limit).
-fn greedy(graph: &BitGraph, core: &[usize]) -> Vec<usize> {
-    let n = graph.len();
-    let degree: Vec<usize> = (0..n).map(|v| graph.degree(v)).collect();
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by_key(|&v| (std::cmp::Reverse(core[v]), std::cmp::Reverse(degree[v]), v));
+/// Greedy cliques from many seeds taken in `order`: each takes, in that order, every vertex
+/// adjacent to all it has taken. Stops when no remaining seed's `bound` (degree or core number)
+/// can beat the best, after `patience` seeds without improvement, or after a fixed budget of
+/// word operations (all deterministic, unlike a time limit).
+fn greedy(graph: &BitGraph, order: &[usize], bound: &[usize], patience: usize) -> Vec<usize> {
     let mut best: Vec<usize> = Vec::new();
     let (mut work, mut since_improvement) = (0usize, 0usize);
-    for &seed in &order {
-        if core[seed] < best.len() || work > GREEDY_BUDGET || since_improvement > GREEDY_PATIENCE {
+    for &seed in order {
+        if bound[seed] < best.len() || work > GREEDY_BUDGET || since_improvement > patience {
             break;
         }
         since_improvement += 1;
         let mut common = graph.row(seed).to_vec();
         let mut clique = vec![seed];
-        for &v in &order {
+        for &v in order {
             if common[v / 64] & (1 << (v % 64)) != 0 {
                 clique.push(v);
                 for (c, r) in common.iter_mut().zip(graph.row(v)) {
@@ -132,7 +186,7 @@ fn greedy(graph: &BitGraph, core: &[usize]) -> Vec<usize> {
                 }
             }
         }
-        work += n + clique.len() * graph.words();
+        work += order.len() + clique.len() * graph.words();
         if clique.len() > best.len() {
             best = clique;
             since_improvement = 0;
@@ -141,9 +195,13 @@ fn greedy(graph: &BitGraph, core: &[usize]) -> Vec<usize> {
     best
 }
 
+/// Branch-and-bound state.
 struct Search<'a> {
     graph: &'a BitGraph,
-    best: Vec<usize>,
+    /// Size to beat.
+    best_len: usize,
+    /// The largest clique found so far that beats the lower bound.
+    found: Option<Vec<usize>>,
     nodes: u64,
     node_limit: u64,
     aborted: bool,
@@ -162,6 +220,33 @@ fn count_and(a: &[u64], b: &[u64]) -> usize {
 }
 
 impl Search<'_> {
+    /// Searches, for each vertex of `order` in turn, the cliques it forms with the vertices
+    /// after it (so every clique is searched once, from its first member in `order`).
+    fn solve_per_vertex(&mut self, order: &[usize]) {
+        let mut later = vec![0u64; self.graph.words()];
+        for &v in order {
+            later[v / 64] |= 1 << (v % 64);
+        }
+        for (k, &v) in order.iter().enumerate() {
+            if self.aborted || order.len() - k <= self.best_len {
+                break;
+            }
+            later[v / 64] &= !(1 << (v % 64));
+            let mut candidates: Vec<u64> =
+                later.iter().zip(self.graph.row(v)).map(|(l, r)| l & r).collect();
+            if peel(self.graph, &mut candidates, self.best_len) {
+                self.expand(&mut vec![v], candidates);
+            }
+        }
+    }
+
+    fn record(&mut self, clique: &[usize]) {
+        if clique.len() > self.best_len {
+            self.best_len = clique.len();
+            self.found = Some(clique.to_vec());
+        }
+    }
+
     /// Extends `clique` with vertices of `candidates` (all adjacent to every clique member).
     fn expand(&mut self, clique: &mut Vec<usize>, mut candidates: Vec<u64>) {
         self.nodes += 1;
@@ -180,15 +265,13 @@ impl Search<'_> {
             candidates[v / 64] &= !(1 << (v % 64));
         }
         if count(&candidates) == 0 {
-            if clique.len() > self.best.len() {
-                self.best = clique.clone();
-            }
+            self.record(clique);
             clique.truncate(depth);
             return;
         }
         let (order, colours) = self.colour(&candidates);
         for idx in (0..order.len()).rev() {
-            if clique.len() + colours[idx] <= self.best.len() {
+            if clique.len() + colours[idx] <= self.best_len {
                 break;
             }
             let v = order[idx];
@@ -196,9 +279,7 @@ impl Search<'_> {
             let next: Vec<u64> =
                 candidates.iter().zip(self.graph.row(v)).map(|(c, r)| c & r).collect();
             if count(&next) == 0 {
-                if clique.len() > self.best.len() {
-                    self.best = clique.clone();
-                }
+                self.record(clique);
             } else {
                 self.expand(clique, next);
             }
