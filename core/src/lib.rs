@@ -25,6 +25,7 @@ pub mod encode;
 pub mod graph;
 pub mod matching;
 pub mod math;
+pub mod message;
 pub mod pose;
 pub mod sample;
 

@@ -1,0 +1,40 @@
+//! Coarse messages (DESIGN §6): what an agent broadcasts about its graph at about 1 Hz — per
+//! node its id, center and int8 feature — cut into frames that fit real radio links.
+//!
+//! ```text
+//! CoarseSender::send ─► frames (≤ MTU, whole nodes each) ─radio─► RemoteMap::apply
+//!   header | records | [timestamp | MAC] | CRC-16          (byte streams: stream::encode)
+//! ```
+//!
+//! * [`wire`]: the postcard types (header, node record, node part), fixed width where it counts.
+//! * [`profile`]: named links and how many records a frame of each carries, proven to fit at
+//!   compile time.
+//! * [`frame`]: writing and checking one frame (CRC, optional MAC).
+//! * [`auth`]: MAVLink-2-style signing and per-sender replay rejection.
+//! * [`sender`] / [`receiver`]: full and delta messages; a fixed-capacity remote graph that
+//!   survives loss, duplicates and reordering because every frame stands on its own.
+//! * [`stream`]: COBS framing with a CRC-32 trailer for UART radios.
+//!
+//! Sizes, unsigned: header 11 B, CRC 2 B, whole node 137 B (id < 128) — a 250 B frame carries
+//! one node in 150 B, a 1472 B frame ten in 1,383 B. Links under 150 B split each feature into
+//! 2 or 4 parts, each part with the node's center, so a lone frame still places its node.
+
+pub mod auth;
+pub mod frame;
+pub mod profile;
+pub mod receiver;
+pub mod sender;
+pub mod stream;
+pub mod wire;
+
+pub use auth::{MacKey, ReplayError, ReplayGuard};
+pub use frame::{DecodedRecord, Frame, FrameError, FrameWriter};
+pub use profile::{PROFILES, Profile};
+pub use receiver::{ApplyReport, MessageError, RemoteMap, RemoteNode};
+pub use sender::{CoarseSender, MessageSummary, SendError, SenderConfig};
+pub use wire::{FrameHeader, NodeMeta, NodePart, NodeRecord, RecordError};
+
+/// The tag frames carry for `model`: the first three bytes of its SHA-256.
+pub fn weights_tag(model: &sgreg_weights::Model<'_>) -> [u8; 3] {
+    [model.hash[0], model.hash[1], model.hash[2]]
+}

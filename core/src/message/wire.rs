@@ -1,0 +1,220 @@
+//! The wire types: a frame header and node records, serialised with postcard.
+//!
+//! postcard varint-encodes integers wider than 8 bits, so the fixed-width fields (centers,
+//! scales, sequence numbers, feature bytes) are raw little-endian byte arrays: their size does
+//! not depend on their value, and [`MaxSize`] bounds every frame at compile time.
+
+use core::fmt;
+
+use postcard::experimental::max_size::MaxSize;
+use serde::de::{Error as _, SeqAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use crate::encode::{FEATURE, Feature};
+
+/// Version of the frame layout this module writes and reads.
+pub const FORMAT_VERSION: u8 = 1;
+
+/// Header flag: the message carries only nodes that are new or changed.
+pub const FLAG_DELTA: u8 = 1;
+/// Header flag: this is the last fragment of its message.
+pub const FLAG_LAST: u8 = 1 << 1;
+/// Header flag: a signature block (timestamp + MAC) precedes the CRC.
+pub const FLAG_SIGNED: u8 = 1 << 2;
+/// Header flags (2 bits): log2 of the parts each node's feature is split into (0: whole).
+pub const PARTS_SHIFT: u8 = 3;
+const PARTS_MASK: u8 = 0b11 << PARTS_SHIFT;
+const KNOWN_FLAGS: u8 = FLAG_DELTA | FLAG_LAST | FLAG_SIGNED | PARTS_MASK;
+
+/// Center resolution: one unit is 1 cm, so an i16 spans ±327 m.
+pub const CENTER_UNIT_M: f32 = 0.01;
+
+/// `N` raw bytes: serialised as exactly `N` bytes, no length prefix (serde's own arrays stop
+/// at 32 elements, and a postcard byte slice would add a varint length).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Bytes<const N: usize>(pub [u8; N]);
+
+impl<const N: usize> MaxSize for Bytes<N> {
+    const POSTCARD_MAX_SIZE: usize = N;
+}
+
+impl<const N: usize> Serialize for Bytes<N> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let mut tuple = serializer.serialize_tuple(N)?;
+        for byte in &self.0 {
+            tuple.serialize_element(byte)?;
+        }
+        tuple.end()
+    }
+}
+
+impl<'de, const N: usize> Deserialize<'de> for Bytes<N> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct BytesVisitor<const N: usize>;
+        impl<'de, const N: usize> Visitor<'de> for BytesVisitor<N> {
+            type Value = Bytes<N>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, "{N} bytes")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut bytes = [0u8; N];
+                for (i, byte) in bytes.iter_mut().enumerate() {
+                    *byte =
+                        seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i, &self))?;
+                }
+                Ok(Bytes(bytes))
+            }
+        }
+        deserializer.deserialize_tuple(N, BytesVisitor::<N>)
+    }
+}
+
+/// Frame header, at the start of every frame. 11 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct FrameHeader {
+    /// [`FORMAT_VERSION`].
+    pub version: u8,
+    /// `FLAG_*` bits and the parts count.
+    pub flags: u8,
+    /// Sender id.
+    pub agent: u8,
+    /// Message sequence number (little endian, wraps).
+    pub sequence: Bytes<2>,
+    /// Sender clock when the message was made, deciseconds (little endian, wraps every 109 min).
+    pub time_ds: Bytes<2>,
+    /// Index of this fragment within its message.
+    pub fragment: u8,
+    /// First 3 bytes of the SHA-256 of the weights that made the features: a tag that keeps
+    /// features of different models apart (authenticity is the MAC's job, not this tag's).
+    pub weights: Bytes<3>,
+}
+
+impl FrameHeader {
+    /// Message sequence number.
+    pub fn sequence(&self) -> u16 {
+        u16::from_le_bytes(self.sequence.0)
+    }
+
+    /// Sender time, deciseconds.
+    pub fn time_ds(&self) -> u16 {
+        u16::from_le_bytes(self.time_ds.0)
+    }
+
+    /// True for a delta message.
+    pub fn is_delta(&self) -> bool {
+        self.flags & FLAG_DELTA != 0
+    }
+
+    /// True on the last fragment of a message.
+    pub fn is_last(&self) -> bool {
+        self.flags & FLAG_LAST != 0
+    }
+
+    /// True when a signature block is present.
+    pub fn is_signed(&self) -> bool {
+        self.flags & FLAG_SIGNED != 0
+    }
+
+    /// Parts each node's feature is split into: 1, 2 or 4 (8 is reserved, refused).
+    pub fn parts(&self) -> usize {
+        1 << ((self.flags & PARTS_MASK) >> PARTS_SHIFT)
+    }
+
+    /// True when only known flag bits are set.
+    pub(crate) fn flags_known(&self) -> bool {
+        self.flags & !KNOWN_FLAGS == 0 && self.parts() <= 4
+    }
+}
+
+/// A node's center and feature scale as sent: centimetres and an f16.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct NodeMeta {
+    /// Node id in the sender's graph.
+    pub id: u16,
+    /// Center in the sender's map frame, centimetres, three little-endian i16.
+    pub center_cm: Bytes<6>,
+    /// Feature scale (real value of one int8 unit) as little-endian f16 bits.
+    pub scale: Bytes<2>,
+}
+
+/// Why a node cannot be put on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RecordError {
+    /// A center coordinate is not finite or beyond ±327 m.
+    CenterOutOfRange,
+    /// The feature scale is not finite and positive, or does not fit an f16.
+    BadScale,
+}
+
+impl fmt::Display for RecordError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::CenterOutOfRange => write!(f, "node center beyond ±327 m or not finite"),
+            Self::BadScale => write!(f, "feature scale not finite and positive in f16"),
+        }
+    }
+}
+
+impl core::error::Error for RecordError {}
+
+impl NodeMeta {
+    /// Quantises a node: center to 1 cm, scale to f16.
+    pub fn new(id: u16, center: [f32; 3], scale: f32) -> Result<Self, RecordError> {
+        let mut cm = [0u8; 6];
+        for (axis, &c) in center.iter().enumerate() {
+            let units = libm::roundf(c / CENTER_UNIT_M);
+            if !units.is_finite() || units.abs() > f32::from(i16::MAX) {
+                return Err(RecordError::CenterOutOfRange);
+            }
+            cm[2 * axis..2 * axis + 2].copy_from_slice(&(units as i16).to_le_bytes());
+        }
+        let half = half::f16::from_f32(scale);
+        if !(half.is_finite() && half.to_f32() > 0.0) {
+            return Err(RecordError::BadScale);
+        }
+        Ok(Self { id, center_cm: Bytes(cm), scale: Bytes(half.to_bits().to_le_bytes()) })
+    }
+
+    /// Center, metres.
+    pub fn center(&self) -> [f32; 3] {
+        let c = &self.center_cm.0;
+        [0, 1, 2].map(|a| f32::from(i16::from_le_bytes([c[2 * a], c[2 * a + 1]])) * CENTER_UNIT_M)
+    }
+
+    /// Feature scale (may be zero, negative or not finite on a hostile frame: check it).
+    pub fn scale(&self) -> f32 {
+        half::f16::from_bits(u16::from_le_bytes(self.scale.0)).to_f32()
+    }
+}
+
+/// A whole node: id, center, scale and the 128 int8 feature values. 137–139 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct NodeRecord {
+    /// Id, center, scale.
+    pub meta: NodeMeta,
+    /// Feature values (int8 as bytes).
+    pub values: Bytes<FEATURE>,
+}
+
+/// One of `P` equal parts of a node's feature, for links too small for a whole node: each
+/// part carries the center too, so a lone part still places the node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct NodePart<const D: usize> {
+    /// Id, center, scale.
+    pub meta: NodeMeta,
+    /// Which part (`0..P`): values `index·D .. (index+1)·D`.
+    pub index: u8,
+    /// Those feature values.
+    pub values: Bytes<D>,
+}
+
+/// int8 feature values as wire bytes.
+pub fn feature_bytes(feature: &Feature) -> [u8; FEATURE] {
+    feature.values.map(|v| v as u8)
+}
+
+/// Wire bytes back to int8 values.
+pub fn feature_values<const D: usize>(bytes: &Bytes<D>) -> [i8; D] {
+    bytes.0.map(|b| b as i8)
+}
