@@ -14,6 +14,8 @@ use sgreg_core::{Point3, Vector3};
 
 const WEIGHTS: [u8; 3] = [0x70, 0x26, 0xd6];
 const KEY: MacKey = MacKey([7; 32]);
+/// A link smaller than any named one, to exercise quarter-feature parts.
+const TINY: Profile = Profile { name: "tiny", mtu: 72 };
 
 /// A tiny deterministic generator (the core has no RNG dependency).
 struct Lcg(u64);
@@ -68,7 +70,7 @@ fn send(
 #[test]
 fn every_profile_round_trips_every_node_signed_or_not() {
     let (nodes, features) = map(45, 1);
-    for profile in PROFILES {
+    for profile in PROFILES.into_iter().chain([TINY]) {
         for signed in [false, true] {
             let mut sender = CoarseSender::<64>::new(SenderConfig::new(5, WEIGHTS));
             let signer = signed.then_some((&KEY, 1_000));
@@ -93,20 +95,25 @@ fn every_profile_round_trips_every_node_signed_or_not() {
 
 #[test]
 fn a_250_byte_frame_carries_one_node_in_150_bytes_and_udp_ten() {
-    let (nodes, features) = map(40, 2);
+    let (nodes, features) = map(50, 2);
     let mut sender = CoarseSender::<64>::new(SenderConfig::new(1, WEIGHTS));
     let frames = send(&mut sender, &nodes, &features, ESP_NOW_V1, None);
-    assert_eq!(frames.len(), 40);
-    assert!(frames.iter().all(|f| f.len() == 150), "ids < 128 encode in one byte");
+    assert_eq!(frames.len(), 50);
+    for (frame, node) in frames.iter().zip(&nodes) {
+        // Ids below 128 are one varint byte, the rest two.
+        assert_eq!(frame.len(), if node.id < 128 { 149 } else { 150 });
+    }
+    let (nodes, features) = (&nodes[..40], &features[..40]);
     let mut sender = CoarseSender::<64>::new(SenderConfig::new(1, WEIGHTS));
-    let frames = send(&mut sender, &nodes, &features, UDP, None);
+    let frames = send(&mut sender, nodes, features, UDP, None);
     assert_eq!(frames.len(), 4);
     let bytes: usize = frames.iter().map(Vec::len).sum();
     assert!(bytes as f64 / 40.0 <= 141.0, "{bytes} B");
-    // Small links split features: 64-dim halves on TUNNEL, quarters when signed on 802.15.4.
+    // Small links split features: 64-dim halves on TUNNEL and 802.15.4 (signed too), quarters
+    // below 76 B.
     assert_eq!(MAVLINK_TUNNEL.parts(false), 2);
-    assert_eq!(IEEE_802_15_4.parts(false), 2);
-    assert_eq!(IEEE_802_15_4.parts(true), 4);
+    assert_eq!(IEEE_802_15_4.parts(true), 2);
+    assert_eq!(TINY.parts(false), 4);
 }
 
 #[test]

@@ -6,10 +6,12 @@
 pub mod bench;
 pub mod corr_bench;
 pub mod demo;
+pub mod dense_message;
 pub mod embed;
 pub mod io;
 pub mod labels;
 pub mod learned;
+pub mod message_stats;
 pub mod metrics;
 pub mod model;
 pub mod pipeline;

@@ -182,6 +182,19 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         from: Option<PathBuf>,
     },
+    /// What the messages cost on real scenes: per scene of a pair set, one full coarse message
+    /// (shipped int8 encoder) on every link profile and the dense message of all node points.
+    ///
+    /// coarse_bytes and bytes_per_node are for ESP-NOW v1 (250 B frames), frame overhead
+    /// included; frames and bytes are given for every profile. The dense message carries every
+    /// node's points at 5 cm voxels, 6 B per point, in UDP-sized chunks.
+    MessageStats {
+        /// The pair set folder.
+        pairset: PathBuf,
+        /// Also write the rows as JSON to this file ("-" for standard output only)
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
     /// Statistics of a pair set: nodes per scene, node degree, label histogram, overlap.
     Stats {
         /// The pair set folder.
@@ -430,6 +443,15 @@ fn run() -> Result<ExitCode> {
                 q.common_matches,
                 q.match_f1()
             );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::MessageStats { pairset, json } => {
+            let set = sgreg_host::io::PairSet::open(&pairset)
+                .with_context(|| format!("opening pair set {}", pairset.display()))?;
+            let learned = sgreg_host::learned::LearnedModel::shipped()?;
+            let costs = sgreg_host::message_stats::run(&set, &learned)?;
+            let text = sgreg_host::message_stats::render(&costs);
+            emit(&text, &sgreg_host::message_stats::to_json(&costs), json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Stats { pairset, json } => {

@@ -29,7 +29,7 @@ pub enum FrameError {
     Header,
     /// A format version this build does not read.
     Version(u8),
-    /// Unknown flag bits.
+    /// Flag bits this format does not define (a parts count of 8).
     Flags(u8),
     /// A record does not parse, or the body ends inside one.
     Record,
@@ -92,8 +92,8 @@ impl<'a> FrameWriter<'a> {
     pub fn finish(self, signer: Option<(&MacKey, u64)>) -> Result<usize, FrameError> {
         let mut len = self.len;
         if let Some((key, timestamp)) = signer {
-            // The flags byte is the header's second byte (the version is a one-byte u8).
-            let flags = self.buf.get_mut(1).ok_or(FrameError::NoRoom)?;
+            // Version and flags are the header's first byte.
+            let flags = self.buf.get_mut(0).ok_or(FrameError::NoRoom)?;
             *flags |= FLAG_SIGNED;
             let stamp = self.buf.get_mut(len..len + 6).ok_or(FrameError::NoRoom)?;
             stamp.copy_from_slice(&timestamp.to_le_bytes()[..6]);
@@ -170,11 +170,11 @@ impl<'a> Frame<'a> {
         }
         let (header, after_header) = postcard::take_from_bytes::<FrameHeader>(signed_part)
             .map_err(|_| FrameError::Header)?;
-        if header.version != FORMAT_VERSION {
-            return Err(FrameError::Version(header.version));
+        if header.version() != FORMAT_VERSION {
+            return Err(FrameError::Version(header.version()));
         }
         if !header.flags_known() {
-            return Err(FrameError::Flags(header.flags));
+            return Err(FrameError::Flags(header.flags()));
         }
         let (body, timestamp) = if header.is_signed() {
             let at = after_header.len().checked_sub(SIGNATURE_LEN).ok_or(FrameError::TooShort)?;

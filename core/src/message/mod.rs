@@ -15,8 +15,8 @@
 //!   survives loss, duplicates and reordering because every frame stands on its own.
 //! * [`stream`]: COBS framing with a CRC-32 trailer for UART radios.
 //!
-//! Sizes, unsigned: header 11 B, CRC 2 B, whole node 137 B (id < 128) — a 250 B frame carries
-//! one node in 150 B, a 1472 B frame ten in 1,383 B. Links under 150 B split each feature into
+//! Sizes, unsigned: header 10 B, CRC 2 B, whole node 137 B (138 B for ids ≥ 128) — a 250 B
+//! frame carries one node in 149–150 B, a 1472 B frame ten in ≈ 1,380 B. Links under 150 B split each feature into
 //! 2 or 4 parts, each part with the node's center, so a lone frame still places its node.
 
 pub mod auth;

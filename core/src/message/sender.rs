@@ -8,7 +8,7 @@ use super::frame::{FrameError, FrameWriter};
 use super::profile::Profile;
 use super::wire::{
     Bytes, FLAG_DELTA, FLAG_LAST, FORMAT_VERSION, FrameHeader, NodeMeta, NodePart, NodeRecord,
-    PARTS_SHIFT, RecordError, feature_bytes,
+    PARTS_SHIFT, RecordError, VERSION_SHIFT, feature_bytes,
 };
 use crate::encode::{FEATURE, Feature};
 use crate::graph::Node;
@@ -186,8 +186,7 @@ impl<const N: usize> CoarseSender<N> {
                 flags |= FLAG_LAST;
             }
             let header = FrameHeader {
-                version: FORMAT_VERSION,
-                flags,
+                version_flags: (FORMAT_VERSION << VERSION_SHIFT) | flags,
                 agent: self.config.agent,
                 sequence: Bytes(self.sequence.to_le_bytes()),
                 time_ds: Bytes(time_ds.to_le_bytes()),

@@ -12,8 +12,10 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::encode::{FEATURE, Feature};
 
-/// Version of the frame layout this module writes and reads.
+/// Version of the frame layout this module writes and reads (3 bits on the wire).
 pub const FORMAT_VERSION: u8 = 1;
+/// The version sits in the top 3 bits of the header's first byte, the flags in the low 5.
+pub const VERSION_SHIFT: u8 = 5;
 
 /// Header flag: the message carries only nodes that are new or changed.
 pub const FLAG_DELTA: u8 = 1;
@@ -24,7 +26,6 @@ pub const FLAG_SIGNED: u8 = 1 << 2;
 /// Header flags (2 bits): log2 of the parts each node's feature is split into (0: whole).
 pub const PARTS_SHIFT: u8 = 3;
 const PARTS_MASK: u8 = 0b11 << PARTS_SHIFT;
-const KNOWN_FLAGS: u8 = FLAG_DELTA | FLAG_LAST | FLAG_SIGNED | PARTS_MASK;
 
 /// Center resolution: one unit is 1 cm, so an i16 spans ±327 m.
 pub const CENTER_UNIT_M: f32 = 0.01;
@@ -70,13 +71,11 @@ impl<'de, const N: usize> Deserialize<'de> for Bytes<N> {
     }
 }
 
-/// Frame header, at the start of every frame. 11 bytes.
+/// Frame header, at the start of every frame. 10 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub struct FrameHeader {
-    /// [`FORMAT_VERSION`].
-    pub version: u8,
-    /// `FLAG_*` bits and the parts count.
-    pub flags: u8,
+    /// [`FORMAT_VERSION`] `<< VERSION_SHIFT`, or-ed with the `FLAG_*` bits and the parts count.
+    pub version_flags: u8,
     /// Sender id.
     pub agent: u8,
     /// Message sequence number (little endian, wraps).
@@ -91,6 +90,16 @@ pub struct FrameHeader {
 }
 
 impl FrameHeader {
+    /// Format version.
+    pub fn version(&self) -> u8 {
+        self.version_flags >> VERSION_SHIFT
+    }
+
+    /// Flag bits.
+    pub fn flags(&self) -> u8 {
+        self.version_flags & ((1 << VERSION_SHIFT) - 1)
+    }
+
     /// Message sequence number.
     pub fn sequence(&self) -> u16 {
         u16::from_le_bytes(self.sequence.0)
@@ -103,27 +112,27 @@ impl FrameHeader {
 
     /// True for a delta message.
     pub fn is_delta(&self) -> bool {
-        self.flags & FLAG_DELTA != 0
+        self.flags() & FLAG_DELTA != 0
     }
 
     /// True on the last fragment of a message.
     pub fn is_last(&self) -> bool {
-        self.flags & FLAG_LAST != 0
+        self.flags() & FLAG_LAST != 0
     }
 
     /// True when a signature block is present.
     pub fn is_signed(&self) -> bool {
-        self.flags & FLAG_SIGNED != 0
+        self.flags() & FLAG_SIGNED != 0
     }
 
     /// Parts each node's feature is split into: 1, 2 or 4 (8 is reserved, refused).
     pub fn parts(&self) -> usize {
-        1 << ((self.flags & PARTS_MASK) >> PARTS_SHIFT)
+        1 << ((self.flags() & PARTS_MASK) >> PARTS_SHIFT)
     }
 
-    /// True when only known flag bits are set.
+    /// True when the parts count is one this format defines (1, 2 or 4).
     pub(crate) fn flags_known(&self) -> bool {
-        self.flags & !KNOWN_FLAGS == 0 && self.parts() <= 4
+        self.parts() <= 4
     }
 }
 
