@@ -325,3 +325,37 @@ fn byte_streams_frame_with_cobs_and_crc32() {
         assert_eq!(r.as_ref().unwrap(), &frames[i]);
     }
 }
+
+/// With `SGREG_FUZZ_SEEDS=DIR`, writes valid frames of every kind (whole, halves, quarters,
+/// signed, delta, heartbeat, byte stream) as seed corpora for the fuzz targets in `fuzz/`.
+#[test]
+fn seed_corpus_for_the_fuzzers() {
+    let Some(dir) = std::env::var_os("SGREG_FUZZ_SEEDS") else { return };
+    let dir = std::path::PathBuf::from(dir);
+    let (coarse, stream) = (dir.join("coarse_frame"), dir.join("stream"));
+    std::fs::create_dir_all(&coarse).unwrap();
+    std::fs::create_dir_all(&stream).unwrap();
+    let (mut nodes, features) = map(6, 10);
+    let mut seeds = Vec::new();
+    for profile in [ESP_NOW_V1, MAVLINK_TUNNEL, TINY, UDP] {
+        for signed in [false, true] {
+            let mut sender = CoarseSender::<64>::new(SenderConfig::new(2, WEIGHTS));
+            let signer = signed.then_some((&KEY, 5));
+            seeds.extend(send(&mut sender, &nodes, &features, profile, signer));
+            nodes[0].center.x += 1.0;
+            seeds.extend(send(&mut sender, &nodes, &features, profile, signer)); // delta
+            seeds.extend(send(&mut sender, &nodes, &features, profile, signer)); // heartbeat
+        }
+    }
+    let mut joined = Vec::new();
+    for (i, frame) in seeds.iter().enumerate() {
+        std::fs::write(coarse.join(format!("seed{i:03}")), frame).unwrap();
+        let mut out = [0u8; 1600];
+        let n = sgreg_core::message::stream::encode::<1600>(frame, &mut out).unwrap();
+        joined.extend_from_slice(&out[..n]);
+        if i % 4 == 3 {
+            std::fs::write(stream.join(format!("seed{i:03}")), &joined).unwrap();
+            joined.clear();
+        }
+    }
+}

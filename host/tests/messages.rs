@@ -1,5 +1,5 @@
-//! Messages on the host: the dense message with selective repeat over a lossy link, and
-//! `sgreg message-stats` on the real pair set (`$SGREG_DATA`; says so when absent).
+//! Messages on the host: the dense message with selective repeat over a lossy link (the
+//! real-data `sgreg message-stats` test is in real_data.rs).
 
 use std::path::PathBuf;
 
@@ -96,50 +96,19 @@ proptest! {
     }
 }
 
-fn data() -> Option<PathBuf> {
-    match std::env::var_os("SGREG_DATA") {
-        Some(d) => Some(PathBuf::from(d)),
-        None => {
-            assert!(std::env::var_os("CI").is_none(), "CI must set SGREG_DATA");
-            eprintln!("SKIPPED: SGREG_DATA is not set; message-stats on real scenes did not run");
-            None
-        }
-    }
-}
-
+/// With `SGREG_FUZZ_SEEDS=DIR`, writes dense chunks and acks as seeds for `fuzz/`'s
+/// `dense_chunk` target, which expects the request id its first two bytes spell: a chunk starts
+/// with version 1 and agent 1, so request 0x0101.
 #[test]
-fn message_stats_on_the_scannet_pairs_stays_at_or_under_150_bytes_per_node() {
-    let Some(root) = data() else { return };
-    let out = std::env::temp_dir().join(format!("sgreg-message-stats-{}.json", std::process::id()));
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_sgreg"))
-        .args(["message-stats", root.join("scannet-pairs").to_str().unwrap(), "--json"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
-    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
-    let rows = rows.as_array().unwrap();
-    assert!(rows.len() > 50);
-    for row in rows {
-        for key in [
-            "scene",
-            "nodes",
-            "coarse_bytes",
-            "bytes_per_node",
-            "frames",
-            "dense_bytes",
-            "dense_points",
-        ] {
-            assert!(row.get(key).is_some(), "missing {key}");
-        }
-        assert!(row["bytes_per_node"].as_f64().unwrap() <= 150.0, "{row}");
-        let frames = &row["frames"];
-        for profile in
-            ["esp-now-v1", "mavlink-encapsulated", "mavlink-tunnel", "ieee-802.15.4", "udp"]
-        {
-            assert!(frames[profile].as_u64().unwrap() >= 1, "{profile}");
-        }
-        assert!(row["dense_bytes"].as_u64().unwrap() <= 7 * row["dense_points"].as_u64().unwrap());
+fn seed_corpus_for_the_dense_fuzzer() {
+    let Some(dir) = std::env::var_os("SGREG_FUZZ_SEEDS") else { return };
+    let dir = PathBuf::from(dir).join("dense_chunk");
+    std::fs::create_dir_all(&dir).unwrap();
+    let message = DenseMessage::encode(1, 0x0101, &nodes(3), 250).unwrap();
+    for (i, chunk) in message.chunks.iter().take(16).enumerate() {
+        std::fs::write(dir.join(format!("chunk{i:02}")), chunk).unwrap();
     }
-    let _ = std::fs::remove_file(out);
+    let mut receiver = DenseReceiver::new(0x0101);
+    receiver.apply(&message.chunks[0]).unwrap();
+    std::fs::write(dir.join("ack"), receiver.ack().to_bytes()).unwrap();
 }

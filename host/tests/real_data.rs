@@ -90,3 +90,40 @@ fn every_synthetic_correspondence_set_succeeds_with_an_exact_clique() {
         assert!(r.exact, "{}: clique not proven maximum", r.file);
     }
 }
+
+#[test]
+fn message_stats_on_the_scannet_pairs_stays_at_or_under_150_bytes_per_node() {
+    let Some(root) = data() else { return };
+    let out = std::env::temp_dir().join(format!("sgreg-message-stats-{}.json", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_sgreg"))
+        .args(["message-stats", root.join("scannet-pairs").to_str().unwrap(), "--json"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert!(rows.len() > 50);
+    for row in rows {
+        for key in [
+            "scene",
+            "nodes",
+            "coarse_bytes",
+            "bytes_per_node",
+            "frames",
+            "dense_bytes",
+            "dense_points",
+        ] {
+            assert!(row.get(key).is_some(), "missing {key}");
+        }
+        assert!(row["bytes_per_node"].as_f64().unwrap() <= 150.0, "{row}");
+        let frames = &row["frames"];
+        for profile in
+            ["esp-now-v1", "mavlink-encapsulated", "mavlink-tunnel", "ieee-802.15.4", "udp"]
+        {
+            assert!(frames[profile].as_u64().unwrap() >= 1, "{profile}");
+        }
+        assert!(row["dense_bytes"].as_u64().unwrap() <= 7 * row["dense_points"].as_u64().unwrap());
+    }
+    let _ = std::fs::remove_file(out);
+}
