@@ -3,7 +3,8 @@
 //! The registration measured is the one `--method` names (default: the learned encoder, see
 //! [`crate::pipeline::CoarseMethod`]). A registration is *accepted* by the rule of
 //! [`crate::pipeline::Registration::accepted`]; it *succeeds* when its RMSE is below 0.2 m
-//! (RR), accepted or not. In coarse mode, IR and PIR are measured on the matched node centers.
+//! (RR), accepted or not. In coarse mode, IR and PIR are measured on the matched node centers;
+//! in dense mode on the point (and node-center) correspondences given to the robust solve.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -21,7 +22,8 @@ pub const STAGES: [&str; 5] = ["read", "graph", "match", "pose", "total"];
 pub enum Mode {
     /// Node matching and a pose from matched centers.
     Coarse,
-    /// Coarse, then point matching inside matched nodes (not built yet).
+    /// Coarse, then FPFH point matching inside matched nodes and the robust back-end
+    /// (learned coarse matches only).
     Dense,
 }
 
@@ -66,16 +68,17 @@ pub fn run(
     learned: Option<&crate::learned::LearnedModel>,
     mut progress: impl FnMut(&PairResult),
 ) -> Result<Vec<PairResult>> {
-    if mode == Mode::Dense {
-        bail!(
-            "--mode dense needs the dense point-matching pipeline, which is not built yet; use --mode coarse"
-        );
+    if mode == Mode::Dense && method != CoarseMethod::Learned {
+        bail!("--mode dense starts from the learned encoder's node matches: use --method learned");
     }
     let mut workspace = Box::new(Workspace::new());
     let mut results = Vec::with_capacity(set.pairs.len());
     for pair in &set.pairs {
-        let result = run_pair(pair, &mut workspace, method, learned)
-            .with_context(|| format!("pair {}", pair.name()))?;
+        let result = match mode {
+            Mode::Coarse => run_pair(pair, &mut workspace, method, learned),
+            Mode::Dense => run_dense_pair(pair, &mut workspace, learned),
+        }
+        .with_context(|| format!("pair {}", pair.name()))?;
         progress(&result);
         results.push(result);
     }
@@ -107,14 +110,7 @@ fn run_pair(
         .map(|m| (m.src_center, m.ref_center))
         .collect();
     let estimate = registration.pose.as_ref().ok().map(|p| to_f64(&p.transform));
-    let (rmse_m, rre, rte) = match &estimate {
-        Some(t) => (
-            rmse(&src.points, t, &pair.t_ref_src),
-            rre_deg(t, &pair.t_ref_src),
-            rte_m(t, &pair.t_ref_src),
-        ),
-        None => (f64::INFINITY, f64::INFINITY, f64::INFINITY),
-    };
+    let (rmse_m, rre, rte) = errors(&src, estimate.as_ref(), &pair.t_ref_src);
     let [graph_ms, match_ms, pose_ms] = registration.stage_ms;
     Ok(PairResult {
         src: pair.src.clone(),
@@ -131,6 +127,66 @@ fn run_pair(
         ir: inlier_ratio(&centers, &pair.t_ref_src),
         pir: (!kept.is_empty()).then(|| inlier_ratio(&kept, &pair.t_ref_src)),
         timing_ms: [read_ms, graph_ms, match_ms, pose_ms, total_ms],
+    })
+}
+
+/// RMSE, RRE and RTE of `estimate` (infinite without one).
+fn errors(
+    src: &crate::scene::Scene,
+    estimate: Option<&crate::metrics::Transform64>,
+    truth: &crate::metrics::Transform64,
+) -> (f64, f64, f64) {
+    match estimate {
+        Some(t) => (rmse(&src.points, t, truth), rre_deg(t, truth), rte_m(t, truth)),
+        None => (f64::INFINITY, f64::INFINITY, f64::INFINITY),
+    }
+}
+
+/// One pair in dense mode: IR and PIR over the point (and node-center) correspondences; the
+/// stages are read, coarse, point features + matching, robust solve + ICP, total.
+fn run_dense_pair(
+    pair: &Pair,
+    workspace: &mut Workspace,
+    learned: Option<&crate::learned::LearnedModel>,
+) -> Result<PairResult> {
+    let start = Instant::now();
+    let src = read_scene(&pair.src_dir)?;
+    let reference = read_scene(&pair.ref_dir)?;
+    let read_ms = ms(start);
+    let learned = match learned {
+        Some(l) => l,
+        None => crate::pipeline::shipped_model()?,
+    };
+    let dense = crate::dense::register_dense(&src, &reference, workspace, learned)?;
+    let total_ms = ms(start);
+    let overlap = NodeOverlap::compute(&src, &reference, &pair.t_ref_src);
+    let ids: Vec<(u16, u16)> = dense.coarse.matches.iter().map(|m| (m.src_id, m.ref_id)).collect();
+    let (node_tp, node_fp) = overlap.score_predictions(&ids);
+    let kept: Vec<_> = dense
+        .correspondences
+        .iter()
+        .zip(&dense.inliers)
+        .filter(|(_, inlier)| **inlier)
+        .map(|(c, _)| *c)
+        .collect();
+    let estimate = dense.pose.as_ref().map(to_f64);
+    let (rmse_m, rre, rte) = errors(&src, estimate.as_ref(), &pair.t_ref_src);
+    let [coarse_ms, match_ms, solve_ms] = dense.stage_ms;
+    Ok(PairResult {
+        src: pair.src.clone(),
+        reference: pair.reference.clone(),
+        kind: pair.kind.clone(),
+        accepted: dense.accepted(),
+        success: rmse_m < RMSE_THRESHOLD_M,
+        rmse_m,
+        rre_deg: rre,
+        rte_m: rte,
+        node_tp,
+        node_fp,
+        node_gt: overlap.gt_matches.len(),
+        ir: inlier_ratio(&dense.correspondences, &pair.t_ref_src),
+        pir: (!kept.is_empty()).then(|| inlier_ratio(&kept, &pair.t_ref_src)),
+        timing_ms: [read_ms, coarse_ms, match_ms, solve_ms, total_ms],
     })
 }
 

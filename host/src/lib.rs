@@ -6,6 +6,7 @@
 pub mod bench;
 pub mod corr_bench;
 pub mod demo;
+pub mod dense;
 pub mod dense_message;
 pub mod embed;
 pub mod io;

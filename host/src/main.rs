@@ -308,10 +308,10 @@ fn run() -> Result<ExitCode> {
         }
         Command::Register { src, reference, gt, registration, minilm, json } => {
             let RegistrationArgs { mode, method, weights } = registration;
+            let dense = mode == sgreg_host::bench::Mode::Dense;
             anyhow::ensure!(
-                mode == sgreg_host::bench::Mode::Coarse,
-                "--mode dense needs the dense point-matching pipeline, which is not built yet; \
-                 use --mode coarse"
+                !dense || method == sgreg_host::pipeline::CoarseMethod::Learned,
+                "--mode dense starts from the learned encoder's node matches: use --method learned"
             );
             let read = |dir: &PathBuf| {
                 sgreg_host::io::read_scene(dir)
@@ -323,6 +323,25 @@ fn run() -> Result<ExitCode> {
             let mut learned = load_learned(method, weights.as_deref())?;
             if let Some(model) = learned.as_mut() {
                 add_unknown_labels(model, &[&src_scene, &ref_scene], minilm.as_deref())?;
+            }
+            if dense {
+                let learned = match learned.as_ref() {
+                    Some(l) => l.clone(),
+                    None => sgreg_host::learned::LearnedModel::shipped()?,
+                };
+                let registration = sgreg_host::dense::register_dense(
+                    &src_scene,
+                    &ref_scene,
+                    &mut workspace,
+                    &learned,
+                )?;
+                let report = sgreg_host::report::dense(&src_scene, &registration, truth.as_ref());
+                emit(&report.text, &report.json, json.as_deref())?;
+                return Ok(if registration.accepted() {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::FAILURE
+                });
             }
             let registration = sgreg_host::pipeline::register(
                 &src_scene,

@@ -90,7 +90,7 @@ pub enum CoarseMethod {
 pub const CENTER_CLIQUE_THRESHOLD_M: f32 = 2.0;
 
 /// The shipped model, parsed and hash-checked once per process.
-fn shipped_model() -> Result<&'static crate::learned::LearnedModel> {
+pub(crate) fn shipped_model() -> Result<&'static crate::learned::LearnedModel> {
     static SHIPPED: std::sync::OnceLock<crate::learned::LearnedModel> = std::sync::OnceLock::new();
     if let Some(model) = SHIPPED.get() {
         return Ok(model);

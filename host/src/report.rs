@@ -76,17 +76,7 @@ pub fn registration(
             json["inlier_ratio"] = pose.inlier_ratio.into();
             json["inliers"] = pose.inlier_count.into();
             if let Some(truth) = truth {
-                let (rre, rte, err) =
-                    (rre_deg(&t, truth), rte_m(&t, truth), rmse(&src.points, &t, truth));
-                let verdict = if is_success(rre, rte) { "success" } else { "failure" };
-                let _ = writeln!(
-                    text,
-                    "against ground truth: RRE {rre:.3}°  RTE {rte:.3} m  RMSE {err:.3} m  → {verdict}"
-                );
-                json["rre_deg"] = rre.into();
-                json["rte_m"] = rte.into();
-                json["rmse_m"] = err.into();
-                json["success"] = is_success(rre, rte).into();
+                against_truth(&mut text, &mut json, src, &t, truth);
             }
         }
         Err(e) => {
@@ -98,6 +88,84 @@ pub fn registration(
         "accepted"
     } else {
         "not accepted (needs ≥ 5 GNC inliers and ≥ 80 % of GNC's input kept)"
+    };
+    let _ = writeln!(text, "registration {verdict}");
+    Report { text, json }
+}
+
+/// Appends the errors of `t` against `truth` to both renderings.
+fn against_truth(
+    text: &mut String,
+    json: &mut serde_json::Value,
+    src: &Scene,
+    t: &Transform64,
+    truth: &Transform64,
+) {
+    use std::fmt::Write;
+    let (rre, rte, err) = (rre_deg(t, truth), rte_m(t, truth), rmse(&src.points, t, truth));
+    let verdict = if is_success(rre, rte) { "success" } else { "failure" };
+    let _ = writeln!(
+        text,
+        "against ground truth: RRE {rre:.3}°  RTE {rte:.3} m  RMSE {err:.3} m  → {verdict}"
+    );
+    json["rre_deg"] = rre.into();
+    json["rte_m"] = rte.into();
+    json["rmse_m"] = err.into();
+    json["success"] = is_success(rre, rte).into();
+}
+
+/// Renders a dense registration: the coarse report, then the dense pose, which replaces the
+/// coarse one in `T_ref_src`, `accepted` and the ground-truth errors; the coarse pose stays
+/// under `coarse`.
+pub fn dense(
+    src: &Scene,
+    registration: &crate::dense::DenseRegistration,
+    truth: Option<&Transform64>,
+) -> Report {
+    use std::fmt::Write;
+    let coarse = self::registration(src, &registration.coarse, truth);
+    let mut text = format!("coarse stage:\n{}", coarse.text);
+    let mut json = serde_json::json!({ "coarse": coarse.json });
+    if let Some(matches) = json["coarse"].get("matches").cloned() {
+        json["matches"] = matches;
+    }
+    let [coarse_ms, points_ms, solve_ms] = registration.stage_ms;
+    let _ = writeln!(
+        text,
+        "dense stage: {} correspondences (points + node centers), {} inliers\n\
+         timing: coarse {coarse_ms:.1} ms, point features + matching {points_ms:.1} ms, solve + ICP {solve_ms:.1} ms",
+        registration.correspondences.len(),
+        registration.inlier_count()
+    );
+    json["correspondences"] = registration.correspondences.len().into();
+    json["inliers"] = registration.inlier_count().into();
+    json["accepted"] = registration.accepted().into();
+    json["timing_ms"] =
+        serde_json::json!({"coarse": coarse_ms, "points": points_ms, "solve": solve_ms});
+    match &registration.pose {
+        Some(pose) => {
+            let t = to_f64(pose);
+            let m = t.to_homogeneous();
+            let _ = writeln!(text, "T_ref_src (dense):");
+            for r in 0..4 {
+                let row: Vec<String> = (0..4).map(|c| format!("{:>12.6}", m[(r, c)])).collect();
+                let _ = writeln!(text, "  {}", row.join(" "));
+            }
+            json["T_ref_src"] =
+                (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect();
+            if let Some(truth) = truth {
+                against_truth(&mut text, &mut json, src, &t, truth);
+            }
+        }
+        None => {
+            let _ = writeln!(text, "dense stage: no pose");
+            json["error"] = "the robust solve found no pose".into();
+        }
+    }
+    let verdict = if registration.accepted() {
+        "accepted".to_string()
+    } else {
+        format!("not accepted (needs ≥ {} dense inliers)", crate::dense::DENSE_ACCEPT_MIN_INLIERS)
     };
     let _ = writeln!(text, "registration {verdict}");
     Report { text, json }

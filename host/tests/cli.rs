@@ -41,9 +41,10 @@ fn help_explains_the_commands() {
 }
 
 #[test]
-fn register_dense_mode_says_it_is_not_built_yet() {
-    let out = sgreg(&["register", "/nonexistent/src", "/nonexistent/ref", "--mode", "dense"]);
+fn register_dense_mode_needs_the_learned_method() {
+    let args = ["register", "/nonexistent/src", "/nonexistent/ref", "--mode", "dense"];
+    let out = sgreg(&[&args[..], &["--method", "descriptor"]].concat());
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8(out.stderr).unwrap();
-    assert!(err.contains("--mode dense") && err.contains("use --mode coarse"), "{err}");
+    assert!(err.contains("--mode dense") && err.contains("--method learned"), "{err}");
 }

@@ -1,0 +1,164 @@
+//! FPFH point features (Rusu et al., 2009) on a voxelised scene cloud, computed only where they
+//! are needed: normals by PCA over a radius, SPFH per point over the feature radius, FPFH as a
+//! point's SPFH plus the distance-weighted mean of its neighbours'.
+//!
+//! Written here rather than taken from a crate: no maintained Rust crate computes FPFH (the
+//! Rust point-cloud crates stop at normals), and this one needs on-demand evaluation for the
+//! few hundred points of the matched nodes only.
+
+use std::collections::HashMap;
+
+use kiddo::{KdTree, SquaredEuclidean};
+use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
+
+/// Bins per angle; the descriptor has three angles.
+pub const BINS: usize = 11;
+/// Descriptor length.
+pub const FPFH_DIM: usize = 3 * BINS;
+/// Normal-estimation radius as a multiple of the voxel size.
+const NORMAL_RADIUS_VOXELS: f32 = 2.5;
+/// Feature radius as a multiple of the voxel size.
+const FEATURE_RADIUS_VOXELS: f32 = 5.0;
+
+/// A scene cloud with a kd-tree, normals and a cache of SPFH histograms.
+pub struct FeatureCloud {
+    /// Points, metres.
+    pub points: Vec<Point3<f32>>,
+    normals: Vec<Vector3<f32>>,
+    tree: KdTree<f32, 3>,
+    feature_radius: f32,
+    spfh: HashMap<usize, [f32; FPFH_DIM]>,
+}
+
+fn near(tree: &KdTree<f32, 3>, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
+    let mut found: Vec<(usize, f32)> = tree
+        .within_unsorted::<SquaredEuclidean>(&[p.x, p.y, p.z], radius * radius)
+        .into_iter()
+        .map(|n| (n.item as usize, n.distance.sqrt()))
+        .collect();
+    // Deterministic order, whatever the tree's traversal.
+    found.sort_unstable_by_key(|&(i, _)| i);
+    found
+}
+
+impl FeatureCloud {
+    /// Indexes `points` (already voxelised at `voxel`) and estimates every normal, oriented
+    /// towards the cloud's centroid (inside the room for indoor scans).
+    pub fn new(points: Vec<Point3<f32>>, voxel: f32) -> Self {
+        let mut tree: KdTree<f32, 3> = KdTree::new();
+        for (i, p) in points.iter().enumerate() {
+            tree.add(&[p.x, p.y, p.z], i as u64);
+        }
+        let centroid =
+            points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
+        let radius = NORMAL_RADIUS_VOXELS * voxel;
+        let normals = points
+            .iter()
+            .map(|p| {
+                let neighbours = near(&tree, p, radius);
+                let mut n = normal_of(neighbours.iter().map(|&(i, _)| points[i]));
+                if n.dot(&(centroid - p.coords)) < 0.0 {
+                    n = -n;
+                }
+                n
+            })
+            .collect();
+        Self {
+            points,
+            normals,
+            tree,
+            feature_radius: FEATURE_RADIUS_VOXELS * voxel,
+            spfh: HashMap::new(),
+        }
+    }
+
+    /// Index of the cloud point nearest to `p`.
+    pub fn nearest(&self, p: &Point3<f32>) -> usize {
+        self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]).item as usize
+    }
+
+    fn spfh(&mut self, i: usize) -> [f32; FPFH_DIM] {
+        if let Some(h) = self.spfh.get(&i) {
+            return *h;
+        }
+        let (p, n) = (self.points[i], self.normals[i]);
+        let mut hist = [0f32; FPFH_DIM];
+        let neighbours = near(&self.tree, &p, self.feature_radius);
+        let mut count = 0;
+        for &(j, d) in &neighbours {
+            if j == i || d <= f32::EPSILON {
+                continue;
+            }
+            let (q, m) = (self.points[j], self.normals[j]);
+            let dir = (q - p) / d;
+            // Darboux frame at p.
+            let u = n;
+            let v = u.cross(&dir);
+            if v.norm() < 1e-6 {
+                continue;
+            }
+            let v = v.normalize();
+            let w = u.cross(&v);
+            let alpha = v.dot(&m);
+            let phi = u.dot(&dir);
+            let theta = w.dot(&m).atan2(u.dot(&m));
+            let bin = |x: f32, lo: f32, hi: f32| {
+                (((x - lo) / (hi - lo) * BINS as f32) as usize).min(BINS - 1)
+            };
+            hist[bin(alpha, -1.0, 1.0)] += 1.0;
+            hist[BINS + bin(phi, -1.0, 1.0)] += 1.0;
+            hist[2 * BINS + bin(theta, -std::f32::consts::PI, std::f32::consts::PI)] += 1.0;
+            count += 1;
+        }
+        if count > 0 {
+            for h in &mut hist {
+                *h *= 100.0 / count as f32;
+            }
+        }
+        self.spfh.insert(i, hist);
+        hist
+    }
+
+    /// FPFH of point `i`, each angle's histogram summing to 100.
+    pub fn fpfh(&mut self, i: usize) -> [f32; FPFH_DIM] {
+        let mut out = self.spfh(i);
+        let p = self.points[i];
+        let neighbours = near(&self.tree, &p, self.feature_radius);
+        let mut weight_sum = 0.0;
+        let mut acc = [0f32; FPFH_DIM];
+        for &(j, d) in neighbours.iter().filter(|&&(j, d)| j != i && d > f32::EPSILON) {
+            let h = self.spfh(j);
+            for (a, v) in acc.iter_mut().zip(h) {
+                *a += v / d;
+            }
+            weight_sum += 1.0 / d;
+        }
+        if weight_sum > 0.0 {
+            for (o, a) in out.iter_mut().zip(acc) {
+                *o += a / weight_sum;
+            }
+        }
+        for block in out.chunks_mut(BINS) {
+            let s: f32 = block.iter().sum();
+            if s > 0.0 {
+                block.iter_mut().for_each(|v| *v *= 100.0 / s);
+            }
+        }
+        out
+    }
+}
+
+/// Unit normal of a point neighbourhood: the eigenvector of the smallest covariance eigenvalue
+/// (+z with fewer than three points).
+fn normal_of(points: impl Iterator<Item = Point3<f32>>) -> Vector3<f32> {
+    let pts: Vec<Vector3<f64>> = points.map(|p| p.coords.cast::<f64>()).collect();
+    if pts.len() < 3 {
+        return Vector3::z();
+    }
+    let mean = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+    let cov = pts.iter().fold(Matrix3::zeros(), |c, p| c + (p - mean) * (p - mean).transpose());
+    let eig = SymmetricEigen::new(cov);
+    let k = (0..3).min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b])).unwrap_or(2);
+    let n = eig.eigenvectors.column(k).into_owned().cast::<f32>();
+    if n.norm() > 0.0 { n.normalize() } else { Vector3::z() }
+}

@@ -1,0 +1,215 @@
+//! Coarse-to-fine registration on the host (DESIGN §5): coarse node matches from the learned
+//! encoder, then, per matched node pair, FPFH point features matched with the core's Sinkhorn
+//! (dustbin) and mutual top-3; the global set is thinned (NMS, per-voxel top-k), joined with the
+//! node-center pairs and solved by the hybrid robust back-end with geometric verification.
+
+pub mod fpfh;
+
+use std::time::Instant;
+
+use anyhow::Result;
+use nalgebra::Point3;
+use sgreg_core::matching::{Match, ScoreMatrix, SinkhornConfig, mutual_top_k, sinkhorn_assignment};
+use sgreg_core::pose::{Model, Transform};
+
+use crate::dense_message::{DENSE_VOXEL_M, voxel_downsample};
+use crate::learned::LearnedModel;
+use crate::metrics::to_f64;
+use crate::pipeline::{Registration, Workspace, ms, register_learned};
+use crate::robust::thinning::{NMS_RADIUS_M, VOXEL_M, nms, voxel_top_k};
+use crate::robust::verify::{
+    Cloud, ICP_MAX_DISTANCE_M, ICP_VOXEL_M, VERIFY_VOXEL_M, icp, verification_score,
+};
+use crate::robust::{HybridConfig, solve_verified};
+use crate::scene::Scene;
+use fpfh::{FPFH_DIM, FeatureCloud};
+
+/// Points sampled per node (published K_p).
+pub const POINTS_PER_NODE: usize = 256;
+/// Mutual top-k of the point assignment.
+pub const POINT_TOP_K: usize = 3;
+/// Smallest accepted point-match confidence.
+pub const POINT_CONFIDENCE: f32 = 0.05;
+/// FPFH distance → score: `score = FPFH_GAIN · (μ − d) / σ`, with `d = ‖f_a − f_b‖` and μ, σ
+/// its mean and deviation over the node pair (so the dustbin score of 1 sits about half a
+/// deviation above the mean).
+pub const FPFH_GAIN: f32 = 2.0;
+/// Sinkhorn iterations for point matching (the node-level default is 100).
+pub const POINT_SINKHORN_ITERATIONS: usize = 30;
+/// Per-voxel cap and global cap of the thinned point correspondences.
+pub const PER_VOXEL: usize = 4;
+/// Global cap of the thinned correspondences.
+pub const MAX_CORRESPONDENCES: usize = 1500;
+/// GNC noise bound of the dense solve, metres.
+pub const DENSE_NOISE_BOUND_M: f32 = 0.1;
+/// Largest pair distance of the fine ICP, metres.
+pub const FINE_ICP_MAX_DISTANCE_M: f64 = 0.15;
+/// Accept a dense estimate with at least this many inlier correspondences.
+pub const DENSE_ACCEPT_MIN_INLIERS: usize = 30;
+
+type PointScores = ScoreMatrix<{ POINTS_PER_NODE + 1 }, { POINTS_PER_NODE + 1 }>;
+
+/// What a dense registration produced.
+pub struct DenseRegistration {
+    /// The coarse stage it started from.
+    pub coarse: Registration,
+    /// `T_ref_src`, when the robust solve found one.
+    pub pose: Option<Transform>,
+    /// Point (and node-center) correspondences given to the solver, source ↔ reference.
+    pub correspondences: Vec<(Point3<f32>, Point3<f32>)>,
+    /// Inlier flag per correspondence under the final pose.
+    pub inliers: Vec<bool>,
+    /// Milliseconds: coarse, point features + matching, robust solve + ICP.
+    pub stage_ms: [f64; 3],
+}
+
+impl DenseRegistration {
+    /// Inlier correspondences of the final pose.
+    pub fn inlier_count(&self) -> usize {
+        self.inliers.iter().filter(|&&b| b).count()
+    }
+
+    /// The system trusts its estimate: ≥ [`DENSE_ACCEPT_MIN_INLIERS`] inliers.
+    pub fn accepted(&self) -> bool {
+        self.pose.is_some() && self.inlier_count() >= DENSE_ACCEPT_MIN_INLIERS
+    }
+}
+
+/// Up to [`POINTS_PER_NODE`] cloud indices of node `id`'s points: its points voxelised, then an
+/// even stride through them, each mapped to the nearest cloud point (duplicates dropped).
+fn node_samples(scene: &Scene, id: u16, cloud: &FeatureCloud) -> Vec<usize> {
+    let points: Vec<Point3<f32>> = scene.points_of(id).copied().collect();
+    let voxels = voxel_downsample(&points, DENSE_VOXEL_M);
+    let stride = voxels.len().div_ceil(POINTS_PER_NODE).max(1);
+    let mut idx: Vec<usize> = voxels.iter().step_by(stride).map(|p| cloud.nearest(p)).collect();
+    idx.sort_unstable();
+    idx.dedup();
+    idx.truncate(POINTS_PER_NODE);
+    idx
+}
+
+fn distance(a: &[f32; FPFH_DIM], b: &[f32; FPFH_DIM]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt()
+}
+
+/// Point matches of one node pair: `(src cloud index, ref cloud index, confidence)`.
+fn match_points(
+    clouds: &mut [FeatureCloud; 2],
+    src: &[usize],
+    reference: &[usize],
+    scores: &mut PointScores,
+) -> Vec<(usize, usize, f32)> {
+    if src.is_empty() || reference.is_empty() {
+        return Vec::new();
+    }
+    let fs: Vec<_> = src.iter().map(|&i| clouds[0].fpfh(i)).collect();
+    let fr: Vec<_> = reference.iter().map(|&i| clouds[1].fpfh(i)).collect();
+    if scores.resize(src.len(), reference.len()).is_err() {
+        return Vec::new();
+    }
+    let d: Vec<f32> = fs.iter().flat_map(|a| fr.iter().map(|b| distance(a, b))).collect();
+    let mean = d.iter().sum::<f32>() / d.len() as f32;
+    let sd = (d.iter().map(|x| (x - mean) * (x - mean)).sum::<f32>() / d.len() as f32).sqrt();
+    let sd = sd.max(1e-3);
+    let cols = reference.len();
+    scores.fill_with(|r, c| FPFH_GAIN * (mean - d[r * cols + c]) / sd);
+    let config =
+        SinkhornConfig { iterations: POINT_SINKHORN_ITERATIONS, ..SinkhornConfig::default() };
+    if sinkhorn_assignment(scores, &config).is_err() {
+        return Vec::new();
+    }
+    let found: Result<heapless::Vec<Match, { 3 * POINTS_PER_NODE }>, _> =
+        mutual_top_k(scores, POINT_TOP_K, POINT_CONFIDENCE);
+    found
+        .map(|m| {
+            m.iter()
+                .map(|m| {
+                    (src[usize::from(m.src)], reference[usize::from(m.reference)], m.confidence)
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Registers `src` onto `reference`: coarse, then dense.
+pub fn register_dense(
+    src: &Scene,
+    reference: &Scene,
+    workspace: &mut Workspace,
+    learned: &LearnedModel,
+) -> Result<DenseRegistration> {
+    let start = Instant::now();
+    let coarse = register_learned(src, reference, workspace, learned)?;
+    let coarse_ms = ms(start);
+
+    let t_match = Instant::now();
+    let mut clouds = [src, reference]
+        .map(|s| FeatureCloud::new(voxel_downsample(&s.points, DENSE_VOXEL_M), DENSE_VOXEL_M));
+    let mut scores = Box::new(PointScores::new());
+    let (mut ps, mut qs, mut conf) = (Vec::new(), Vec::new(), Vec::new());
+    for m in &coarse.matches {
+        let a = node_samples(src, m.src_id, &clouds[0]);
+        let b = node_samples(reference, m.ref_id, &clouds[1]);
+        for (i, j, c) in match_points(&mut clouds, &a, &b, &mut scores) {
+            ps.push(clouds[0].points[i]);
+            qs.push(clouds[1].points[j]);
+            conf.push(c * m.confidence);
+        }
+    }
+    let kept = nms(&ps, &conf, NMS_RADIUS_M);
+    let kept = voxel_top_k(&ps, &conf, &kept, VOXEL_M, PER_VOXEL, MAX_CORRESPONDENCES);
+    let mut correspondences: Vec<(Point3<f32>, Point3<f32>)> =
+        kept.iter().map(|&i| (ps[i], qs[i])).collect();
+    correspondences.extend(coarse.matches.iter().map(|m| (m.src_center, m.ref_center)));
+    let match_ms = ms(t_match);
+
+    let t_solve = Instant::now();
+    let (a, b): (Vec<_>, Vec<_>) = correspondences.iter().copied().unzip();
+    let verify = [src, reference].map(|s| Cloud::new(&s.points, VERIFY_VOXEL_M));
+    let config = HybridConfig {
+        noise_bound: DENSE_NOISE_BOUND_M,
+        model: Model::FourDof,
+        parallel: false,
+        ..HybridConfig::default()
+    };
+    let solved = solve_verified(&a, &b, &config, Some((&verify[0], &verify[1]))).ok();
+    // Candidates: the dense solve's pose and the coarse one, each also refined by ICP coarse to
+    // fine (the published 20 cm / 0.5 m, then 5 cm voxels within 15 cm); the best verified wins.
+    let coarse_icp = [src, reference].map(|s| Cloud::new(&s.points, ICP_VOXEL_M));
+    let fine = [src, reference].map(|s| Cloud::new(&s.points, f64::from(DENSE_VOXEL_M)));
+    let refine = |t: &Transform| {
+        let t = icp(&coarse_icp[0], &coarse_icp[1], t, Model::FourDof, ICP_MAX_DISTANCE_M, 30);
+        icp(&fine[0], &fine[1], &t, Model::FourDof, FINE_ICP_MAX_DISTANCE_M, 30)
+    };
+    let candidates = solved
+        .as_ref()
+        .map(|s| s.transform)
+        .into_iter()
+        .chain(coarse.pose.as_ref().ok().map(|p| p.transform));
+    // ICP can slide along repeated structure, so each candidate competes unrefined too.
+    let score = |t: &Transform| {
+        let (voxel, reach) = (f64::from(DENSE_VOXEL_M), FINE_ICP_MAX_DISTANCE_M);
+        verification_score(&fine[0], &fine[1], &to_f64(t), reach, voxel)
+    };
+    let pose = candidates
+        .flat_map(|t| [t, refine(&t)])
+        .map(|t| (score(&t), t))
+        .fold(None, |best: Option<(f64, Transform)>, c| match best {
+            Some(b) if b.0 >= c.0 => Some(b),
+            _ => Some(c),
+        })
+        .map(|(_, t)| t);
+    let inliers = match &pose {
+        Some(t) => {
+            a.iter().zip(&b).map(|(p, q)| (q - t * p).norm() < DENSE_NOISE_BOUND_M).collect()
+        }
+        None => vec![false; a.len()],
+    };
+    Ok(DenseRegistration {
+        coarse,
+        pose,
+        correspondences,
+        inliers,
+        stage_ms: [coarse_ms, match_ms, ms(t_solve)],
+    })
+}
