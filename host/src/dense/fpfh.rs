@@ -24,7 +24,10 @@ const FEATURE_RADIUS_VOXELS: f32 = 5.0;
 pub struct FeatureCloud {
     /// Points, metres.
     pub points: Vec<Point3<f32>>,
-    normals: Vec<Vector3<f32>>,
+    /// Normals, estimated when first needed (most points never are).
+    normals: Vec<Option<Vector3<f32>>>,
+    centroid: Vector3<f32>,
+    normal_radius: f32,
     tree: KdTree<f32, 3>,
     feature_radius: f32,
     spfh: HashMap<usize, [f32; FPFH_DIM]>,
@@ -42,8 +45,8 @@ fn near(tree: &KdTree<f32, 3>, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)
 }
 
 impl FeatureCloud {
-    /// Indexes `points` (already voxelised at `voxel`) and estimates every normal, oriented
-    /// towards the cloud's centroid (inside the room for indoor scans).
+    /// Indexes `points` (already voxelised at `voxel`); normals are oriented towards the
+    /// cloud's centroid (inside the room for indoor scans).
     pub fn new(points: Vec<Point3<f32>>, voxel: f32) -> Self {
         let mut tree: KdTree<f32, 3> = KdTree::new();
         for (i, p) in points.iter().enumerate() {
@@ -51,25 +54,29 @@ impl FeatureCloud {
         }
         let centroid =
             points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
-        let radius = NORMAL_RADIUS_VOXELS * voxel;
-        let normals = points
-            .iter()
-            .map(|p| {
-                let neighbours = near(&tree, p, radius);
-                let mut n = normal_of(neighbours.iter().map(|&(i, _)| points[i]));
-                if n.dot(&(centroid - p.coords)) < 0.0 {
-                    n = -n;
-                }
-                n
-            })
-            .collect();
         Self {
+            normals: vec![None; points.len()],
             points,
-            normals,
+            centroid,
+            normal_radius: NORMAL_RADIUS_VOXELS * voxel,
             tree,
             feature_radius: FEATURE_RADIUS_VOXELS * voxel,
             spfh: HashMap::new(),
         }
+    }
+
+    fn normal(&mut self, i: usize) -> Vector3<f32> {
+        if let Some(n) = self.normals[i] {
+            return n;
+        }
+        let p = self.points[i];
+        let neighbours = near(&self.tree, &p, self.normal_radius);
+        let mut n = normal_of(neighbours.iter().map(|&(j, _)| self.points[j]));
+        if n.dot(&(self.centroid - p.coords)) < 0.0 {
+            n = -n;
+        }
+        self.normals[i] = Some(n);
+        n
     }
 
     /// Index of the cloud point nearest to `p`.
@@ -81,7 +88,7 @@ impl FeatureCloud {
         if let Some(h) = self.spfh.get(&i) {
             return *h;
         }
-        let (p, n) = (self.points[i], self.normals[i]);
+        let (p, n) = (self.points[i], self.normal(i));
         let mut hist = [0f32; FPFH_DIM];
         let neighbours = near(&self.tree, &p, self.feature_radius);
         let mut count = 0;
@@ -89,7 +96,7 @@ impl FeatureCloud {
             if j == i || d <= f32::EPSILON {
                 continue;
             }
-            let (q, m) = (self.points[j], self.normals[j]);
+            let (q, m) = (self.points[j], self.normal(j));
             let dir = (q - p) / d;
             // Darboux frame at p.
             let u = n;

@@ -181,11 +181,15 @@ pub fn register_dense(
         let t = icp(&coarse_icp[0], &coarse_icp[1], t, Model::FourDof, ICP_MAX_DISTANCE_M, 30);
         icp(&fine[0], &fine[1], &t, Model::FourDof, FINE_ICP_MAX_DISTANCE_M, 30)
     };
-    let candidates = solved
-        .as_ref()
-        .map(|s| s.transform)
-        .into_iter()
-        .chain(coarse.pose.as_ref().ok().map(|p| p.transform));
+    let dense_pose = solved.as_ref().map(|s| s.transform);
+    // The coarse pose competes only when it is not the same answer (within 10 cm and 1°).
+    let coarse_pose = coarse.pose.as_ref().ok().map(|p| p.transform).filter(|c| {
+        dense_pose.is_none_or(|d| {
+            let (d64, c64) = (to_f64(&d), to_f64(c));
+            crate::metrics::rte_m(&d64, &c64) > 0.1 || crate::metrics::rre_deg(&d64, &c64) > 1.0
+        })
+    });
+    let candidates = dense_pose.into_iter().chain(coarse_pose);
     // ICP can slide along repeated structure, so each candidate competes unrefined too.
     let score = |t: &Transform| {
         let (voxel, reach) = (f64::from(DENSE_VOXEL_M), FINE_ICP_MAX_DISTANCE_M);
