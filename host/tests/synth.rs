@@ -126,14 +126,18 @@ fn bench_runs_on_a_synthetic_set_and_writes_the_published_keys() {
     let clique: serde_json::Value = serde_json::from_slice(&clique.stdout).unwrap();
     assert_eq!(clique["pairs"], 4);
     assert!(clique["per_pair"].as_array().unwrap().iter().all(|p| p["node_tp"].as_u64().is_some()));
-    let dense = Command::new(env!("CARGO_BIN_EXE_sgreg"))
-        .arg("bench")
-        .arg(dir.path())
-        .args(["--mode", "dense"])
-        .output()
-        .unwrap();
-    assert_eq!(dense.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&dense.stderr).contains("dense"));
+    let bench = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_sgreg")).arg("bench").arg(dir.path()).args(args).output()
+    };
+    let dense = bench(&["--mode", "dense", "--json", "-"]).unwrap();
+    assert!(dense.status.success(), "{}", String::from_utf8_lossy(&dense.stderr));
+    let dense: serde_json::Value = serde_json::from_slice(&dense.stdout).unwrap();
+    assert_eq!(dense["pairs"], 4);
+    assert!((0.0..=100.0).contains(&dense["RR"].as_f64().unwrap()));
+    // Dense mode starts from the learned encoder's matches.
+    let other = bench(&["--mode", "dense", "--method", "descriptor"]).unwrap();
+    assert_eq!(other.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("--method learned"));
 }
 
 #[test]
