@@ -18,7 +18,7 @@ struct Cli {
 /// How `bench` and `register` register a pair.
 #[derive(Debug, clap::Args)]
 struct RegistrationArgs {
-    /// Coarse (node matches → pose) or dense (adds point matching; not built yet).
+    /// Coarse (node matches → pose) or dense (adds FPFH point matching inside matched nodes).
     #[arg(long, value_enum, default_value = "coarse")]
     mode: sgreg_host::bench::Mode,
     /// How node matches are proposed: the learned int8 encoder, the core's training-free
