@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
-use sgreg_core::message::wire::{Bytes, CENTER_UNIT_M};
+use sgreg_core::message::wire::{Bytes, center_from_cm, center_to_cm};
 
 /// Voxel size of the points sent, metres (DESIGN §5: node points at 5 cm).
 pub const DENSE_VOXEL_M: f32 = 0.05;
@@ -41,6 +41,9 @@ pub enum DenseError {
     /// MTU too small for a chunk header, one segment header and one point.
     #[error("MTU {0} B is too small for a dense chunk")]
     MtuTooSmall(usize),
+    /// A node center beyond ±327 m (or not finite).
+    #[error("node {0}: center beyond ±327 m or not finite")]
+    CenterOutOfRange(u16),
     /// An offset does not fit i16 at the resolution.
     #[error("node {0}: a point lies more than 32.7 m from its center")]
     OffsetOutOfRange(u16),
@@ -73,42 +76,8 @@ pub struct NodePoints {
     pub points: Vec<Point3<f32>>,
 }
 
-/// Centroids of the occupied `voxel`-sized cells, in cell order (deterministic).
-pub fn voxel_downsample(points: &[Point3<f32>], voxel: f32) -> Vec<Point3<f32>> {
-    let mut cells: BTreeMap<(i32, i32, i32), ([f64; 3], usize)> = BTreeMap::new();
-    for p in points {
-        let key = (
-            (p.x / voxel).floor() as i32,
-            (p.y / voxel).floor() as i32,
-            (p.z / voxel).floor() as i32,
-        );
-        let cell = cells.entry(key).or_insert(([0.0; 3], 0));
-        for (s, c) in cell.0.iter_mut().zip([p.x, p.y, p.z]) {
-            *s += f64::from(c);
-        }
-        cell.1 += 1;
-    }
-    cells
-        .values()
-        .map(|(s, n)| {
-            let n = *n as f64;
-            Point3::new((s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32)
-        })
-        .collect()
-}
-
-fn center_cm(c: &Point3<f32>) -> Bytes<6> {
-    let mut out = [0u8; 6];
-    for (a, v) in [c.x, c.y, c.z].into_iter().enumerate() {
-        let units = (v / CENTER_UNIT_M).round().clamp(i16::MIN as f32, i16::MAX as f32) as i16;
-        out[2 * a..2 * a + 2].copy_from_slice(&units.to_le_bytes());
-    }
-    Bytes(out)
-}
-
-fn from_cm(b: &Bytes<6>) -> Point3<f32> {
-    let v = |a: usize| f32::from(i16::from_le_bytes([b.0[2 * a], b.0[2 * a + 1]])) * CENTER_UNIT_M;
-    Point3::new(v(0), v(1), v(2))
+fn from_cm(cm: &Bytes<6>) -> Point3<f32> {
+    Point3::from(center_from_cm(cm))
 }
 
 /// The chunks of one dense message.
@@ -141,7 +110,9 @@ impl DenseMessage {
         let mut bodies: Vec<Vec<u8>> = vec![Vec::new()];
         let mut points = 0;
         for node in nodes {
-            let sent_center = center_cm(&node.center);
+            let c = node.center;
+            let sent_center =
+                center_to_cm([c.x, c.y, c.z]).map_err(|_| DenseError::CenterOutOfRange(node.id))?;
             let origin = from_cm(&sent_center);
             let mut offsets = Vec::with_capacity(node.points.len());
             for p in &node.points {

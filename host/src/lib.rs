@@ -21,3 +21,4 @@ pub mod robust;
 pub mod scene;
 pub mod stats;
 pub mod synth;
+pub mod voxel;

@@ -10,11 +10,12 @@ use serde_json::json;
 use sgreg_core::message::profile::{ESP_NOW_V1, UDP};
 use sgreg_core::message::{CoarseSender, PROFILES, SenderConfig, weights_tag};
 
-use crate::dense_message::{DENSE_VOXEL_M, DenseMessage, NodePoints, voxel_downsample};
+use crate::dense_message::{DENSE_VOXEL_M, DenseMessage, NodePoints};
 use crate::io::{PairSet, read_scene};
 use crate::learned::LearnedModel;
 use crate::pipeline::{NODES, Workspace};
 use crate::scene::Scene;
+use crate::voxel::voxel_downsample;
 
 /// The published system's coarse cost per node (f32 features, f64 centers), bytes.
 pub const SGREG_PUBLISHED_BYTES_PER_NODE: f64 = 540.0;

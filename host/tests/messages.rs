@@ -8,8 +8,9 @@ use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sgreg_host::dense_message::{
-    Ack, DENSE_VOXEL_M, DenseError, DenseMessage, DenseReceiver, NodePoints, voxel_downsample,
+    Ack, DENSE_VOXEL_M, DenseError, DenseMessage, DenseReceiver, NodePoints,
 };
+use sgreg_host::voxel::voxel_downsample;
 
 fn nodes(seed: u64) -> Vec<NodePoints> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -170,31 +170,42 @@ impl core::error::Error for RecordError {}
 impl NodeMeta {
     /// Quantises a node: center to 1 cm, scale to f16.
     pub fn new(id: u16, center: [f32; 3], scale: f32) -> Result<Self, RecordError> {
-        let mut cm = [0u8; 6];
-        for (axis, &c) in center.iter().enumerate() {
-            let units = libm::roundf(c / CENTER_UNIT_M);
-            if !units.is_finite() || units.abs() > f32::from(i16::MAX) {
-                return Err(RecordError::CenterOutOfRange);
-            }
-            cm[2 * axis..2 * axis + 2].copy_from_slice(&(units as i16).to_le_bytes());
-        }
+        let center_cm = center_to_cm(center)?;
         let half = half::f16::from_f32(scale);
         if !(half.is_finite() && half.to_f32() > 0.0) {
             return Err(RecordError::BadScale);
         }
-        Ok(Self { id, center_cm: Bytes(cm), scale: Bytes(half.to_bits().to_le_bytes()) })
+        Ok(Self { id, center_cm, scale: Bytes(half.to_bits().to_le_bytes()) })
     }
 
     /// Center, metres.
     pub fn center(&self) -> [f32; 3] {
-        let c = &self.center_cm.0;
-        [0, 1, 2].map(|a| f32::from(i16::from_le_bytes([c[2 * a], c[2 * a + 1]])) * CENTER_UNIT_M)
+        center_from_cm(&self.center_cm)
     }
 
     /// Feature scale (may be zero, negative or not finite on a hostile frame: check it).
     pub fn scale(&self) -> f32 {
         half::f16::from_bits(u16::from_le_bytes(self.scale.0)).to_f32()
     }
+}
+
+/// A point as three little-endian i16 centimetres ([`CENTER_UNIT_M`], ±327 m).
+pub fn center_to_cm(center: [f32; 3]) -> Result<Bytes<6>, RecordError> {
+    let mut cm = [0u8; 6];
+    for (axis, &c) in center.iter().enumerate() {
+        let units = libm::roundf(c / CENTER_UNIT_M);
+        if !units.is_finite() || units.abs() > f32::from(i16::MAX) {
+            return Err(RecordError::CenterOutOfRange);
+        }
+        cm[2 * axis..2 * axis + 2].copy_from_slice(&(units as i16).to_le_bytes());
+    }
+    Ok(Bytes(cm))
+}
+
+/// The point [`center_to_cm`] wrote, metres.
+pub fn center_from_cm(cm: &Bytes<6>) -> [f32; 3] {
+    let c = &cm.0;
+    [0, 1, 2].map(|a| f32::from(i16::from_le_bytes([c[2 * a], c[2 * a + 1]])) * CENTER_UNIT_M)
 }
 
 /// A whole node: id, center, scale and the 128 int8 feature values. 137–139 bytes.

@@ -9,7 +9,9 @@
 use std::collections::HashMap;
 
 use kiddo::{KdTree, SquaredEuclidean};
-use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
+use nalgebra::{Point3, Vector3};
+
+use crate::robust::verify::normal_of;
 
 /// Bins per angle; the descriptor has three angles.
 pub const BINS: usize = 11;
@@ -71,7 +73,9 @@ impl FeatureCloud {
         }
         let p = self.points[i];
         let neighbours = near(&self.tree, &p, self.normal_radius);
-        let mut n = normal_of(neighbours.iter().map(|&(j, _)| self.points[j]));
+        let near: Vec<Point3<f64>> =
+            neighbours.iter().map(|&(j, _)| self.points[j].cast::<f64>()).collect();
+        let mut n = normal_of(near.iter()).cast::<f32>();
         if n.dot(&(self.centroid - p.coords)) < 0.0 {
             n = -n;
         }
@@ -153,19 +157,4 @@ impl FeatureCloud {
         }
         out
     }
-}
-
-/// Unit normal of a point neighbourhood: the eigenvector of the smallest covariance eigenvalue
-/// (+z with fewer than three points).
-fn normal_of(points: impl Iterator<Item = Point3<f32>>) -> Vector3<f32> {
-    let pts: Vec<Vector3<f64>> = points.map(|p| p.coords.cast::<f64>()).collect();
-    if pts.len() < 3 {
-        return Vector3::z();
-    }
-    let mean = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
-    let cov = pts.iter().fold(Matrix3::zeros(), |c, p| c + (p - mean) * (p - mean).transpose());
-    let eig = SymmetricEigen::new(cov);
-    let k = (0..3).min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b])).unwrap_or(2);
-    let n = eig.eigenvectors.column(k).into_owned().cast::<f32>();
-    if n.norm() > 0.0 { n.normalize() } else { Vector3::z() }
 }

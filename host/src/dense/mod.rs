@@ -12,7 +12,7 @@ use nalgebra::Point3;
 use sgreg_core::matching::{Match, ScoreMatrix, SinkhornConfig, mutual_top_k, sinkhorn_assignment};
 use sgreg_core::pose::{Model, Transform};
 
-use crate::dense_message::{DENSE_VOXEL_M, voxel_downsample};
+use crate::dense_message::DENSE_VOXEL_M;
 use crate::learned::LearnedModel;
 use crate::metrics::to_f64;
 use crate::pipeline::{Registration, Workspace, ms, register_learned};
@@ -22,6 +22,7 @@ use crate::robust::verify::{
 };
 use crate::robust::{HybridConfig, solve_verified};
 use crate::scene::Scene;
+use crate::voxel::voxel_downsample;
 use fpfh::{FPFH_DIM, FeatureCloud};
 
 /// Points sampled per node (published K_p).
@@ -143,8 +144,11 @@ pub fn register_dense(
     let coarse_ms = ms(start);
 
     let t_match = Instant::now();
-    let mut clouds = [src, reference]
-        .map(|s| FeatureCloud::new(voxel_downsample(&s.points, DENSE_VOXEL_M), DENSE_VOXEL_M));
+    // One 5 cm voxelisation per scene: the point features' cloud and the fine ICP's.
+    let fine = [src, reference].map(|s| Cloud::new(&s.points, f64::from(DENSE_VOXEL_M)));
+    let mut clouds = fine.each_ref().map(|c| {
+        FeatureCloud::new(c.points.iter().map(|p| p.cast::<f32>()).collect(), DENSE_VOXEL_M)
+    });
     let mut scores = Box::new(PointScores::new());
     let (mut ps, mut qs, mut conf) = (Vec::new(), Vec::new(), Vec::new());
     for m in &coarse.matches {
@@ -176,7 +180,6 @@ pub fn register_dense(
     // Candidates: the dense solve's pose and the coarse one, each also refined by ICP coarse to
     // fine (the published 20 cm / 0.5 m, then 5 cm voxels within 15 cm); the best verified wins.
     let coarse_icp = [src, reference].map(|s| Cloud::new(&s.points, ICP_VOXEL_M));
-    let fine = [src, reference].map(|s| Cloud::new(&s.points, f64::from(DENSE_VOXEL_M)));
     let refine = |t: &Transform| {
         let t = icp(&coarse_icp[0], &coarse_icp[1], t, Model::FourDof, ICP_MAX_DISTANCE_M, 30);
         icp(&fine[0], &fine[1], &t, Model::FourDof, FINE_ICP_MAX_DISTANCE_M, 30)

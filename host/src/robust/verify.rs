@@ -6,8 +6,6 @@
 //! similarity `σ² / (σ² + r²)` of both the point-to-point and the point-to-plane residual
 //! (σ = voxel size), averaged over source points. 1 is a perfect overlap, 0 no overlap.
 
-use std::collections::BTreeMap;
-
 use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{
     Matrix3, Matrix4, Matrix6, Point3, Rotation3, SymmetricEigen, Translation3, Vector3, Vector4,
@@ -39,16 +37,7 @@ impl Cloud {
     /// Downsamples `points` to one centroid per `voxel`-sized cube (sorted by voxel key, so the
     /// order does not depend on the input order) and estimates normals.
     pub fn new(points: &[Point3<f32>], voxel: f64) -> Self {
-        let mut voxels: BTreeMap<[i64; 3], (Vector3<f64>, usize)> = BTreeMap::new();
-        for p in points {
-            let p = p.cast::<f64>();
-            let key = [0, 1, 2].map(|a| (p[a] / voxel).floor() as i64);
-            let entry = voxels.entry(key).or_insert((Vector3::zeros(), 0));
-            entry.0 += p.coords;
-            entry.1 += 1;
-        }
-        let points: Vec<Point3<f64>> =
-            voxels.values().map(|(s, n)| Point3::from(s / *n as f64)).collect();
+        let points = crate::voxel::voxel_centroids(points, voxel);
         let mut tree: KdTree<f64, 3> = KdTree::new();
         for (i, p) in points.iter().enumerate() {
             tree.add(&[p.x, p.y, p.z], i as u64);
@@ -74,7 +63,7 @@ impl Cloud {
 }
 
 /// The eigenvector of the smallest eigenvalue of the neighbours' covariance.
-fn normal_of<'a>(points: impl Iterator<Item = &'a Point3<f64>>) -> Vector3<f64> {
+pub(crate) fn normal_of<'a>(points: impl Iterator<Item = &'a Point3<f64>>) -> Vector3<f64> {
     let points: Vec<&Point3<f64>> = points.collect();
     if points.len() < 3 {
         return Vector3::z();
