@@ -306,7 +306,7 @@ fn byte_streams_frame_with_cobs_and_crc32() {
     let mut wire = Vec::new();
     for frame in &frames {
         let mut out = [0u8; 300];
-        let n = encode::<300>(frame, &mut out).unwrap();
+        let n = encode(frame, &mut out).unwrap();
         assert!(n <= encoded_max(frame.len()));
         assert!(out[..n - 1].iter().all(|&b| b != 0));
         wire.extend_from_slice(&out[..n]);
@@ -351,7 +351,7 @@ fn seed_corpus_for_the_fuzzers() {
     for (i, frame) in seeds.iter().enumerate() {
         std::fs::write(coarse.join(format!("seed{i:03}")), frame).unwrap();
         let mut out = [0u8; 1600];
-        let n = sgreg_core::message::stream::encode::<1600>(frame, &mut out).unwrap();
+        let n = sgreg_core::message::stream::encode(frame, &mut out).unwrap();
         joined.extend_from_slice(&out[..n]);
         if i % 4 == 3 {
             std::fs::write(stream.join(format!("seed{i:03}")), &joined).unwrap();

@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use nalgebra::Point3;
 
 use crate::io::{Pair, PairSet, read_scene};
 use crate::metrics::{NodeOverlap, RMSE_THRESHOLD_M, inlier_ratio, rmse, rre_deg, rte_m, to_f64};
@@ -74,20 +75,60 @@ pub fn run(
     let mut workspace = Box::new(Workspace::new());
     let mut results = Vec::with_capacity(set.pairs.len());
     for pair in &set.pairs {
-        let result = match mode {
-            Mode::Coarse => run_pair(pair, &mut workspace, method, learned),
-            Mode::Dense => run_dense_pair(pair, &mut workspace, learned),
-        }
-        .with_context(|| format!("pair {}", pair.name()))?;
+        let result = run_pair(pair, &mut workspace, mode, method, learned)
+            .with_context(|| format!("pair {}", pair.name()))?;
         progress(&result);
         results.push(result);
     }
     Ok(results)
 }
 
+/// What one registration gave, in the terms the metrics need.
+struct Estimate {
+    /// Predicted node matches, `(src id, ref id)`.
+    node_ids: Vec<(u16, u16)>,
+    /// `T_ref_src`, when there is one.
+    pose: Option<crate::metrics::Transform64>,
+    accepted: bool,
+    /// Correspondences IR is measured on, and the inliers PIR is measured on.
+    correspondences: Vec<(Point3<f32>, Point3<f32>)>,
+    kept: Vec<(Point3<f32>, Point3<f32>)>,
+    /// Milliseconds of the three middle [`STAGES`].
+    stage_ms: [f64; 3],
+}
+
+/// Coarse mode: IR and PIR over the matched node centers, stages graph / match / pose.
+fn coarse_estimate(registration: &crate::pipeline::Registration) -> Estimate {
+    let matches = &registration.matches;
+    Estimate {
+        node_ids: matches.iter().map(|m| (m.src_id, m.ref_id)).collect(),
+        pose: registration.pose.as_ref().ok().map(|p| to_f64(&p.transform)),
+        accepted: registration.accepted(),
+        correspondences: matches.iter().map(|m| (m.src_center, m.ref_center)).collect(),
+        kept: matches.iter().filter(|m| m.inlier).map(|m| (m.src_center, m.ref_center)).collect(),
+        stage_ms: registration.stage_ms,
+    }
+}
+
+/// Dense mode: IR and PIR over the point (and node-center) correspondences; stages coarse /
+/// point features + matching / robust solve + ICP.
+fn dense_estimate(dense: crate::dense::DenseRegistration) -> Estimate {
+    let pairs = dense.correspondences.iter().zip(&dense.inliers);
+    let kept = pairs.filter(|(_, inlier)| **inlier).map(|(c, _)| *c).collect();
+    Estimate {
+        node_ids: dense.coarse.matches.iter().map(|m| (m.src_id, m.ref_id)).collect(),
+        pose: dense.pose.as_ref().map(to_f64),
+        accepted: dense.accepted(),
+        kept,
+        correspondences: dense.correspondences,
+        stage_ms: dense.stage_ms,
+    }
+}
+
 fn run_pair(
     pair: &Pair,
     workspace: &mut Workspace,
+    mode: Mode,
     method: CoarseMethod,
     learned: Option<&crate::learned::LearnedModel>,
 ) -> Result<PairResult> {
@@ -95,88 +136,32 @@ fn run_pair(
     let src = read_scene(&pair.src_dir)?;
     let reference = read_scene(&pair.ref_dir)?;
     let read_ms = ms(start);
-    let registration = register(&src, &reference, workspace, method, learned)?;
+    let estimate = match mode {
+        Mode::Coarse => coarse_estimate(&register(&src, &reference, workspace, method, learned)?),
+        Mode::Dense => {
+            let learned = match learned {
+                Some(l) => l,
+                None => crate::pipeline::shipped_model()?,
+            };
+            dense_estimate(crate::dense::register_dense(&src, &reference, workspace, learned)?)
+        }
+    };
     let total_ms = ms(start);
 
-    let overlap = NodeOverlap::compute(&src, &reference, &pair.t_ref_src);
-    let ids: Vec<(u16, u16)> = registration.matches.iter().map(|m| (m.src_id, m.ref_id)).collect();
-    let (node_tp, node_fp) = overlap.score_predictions(&ids);
-    let centers: Vec<_> =
-        registration.matches.iter().map(|m| (m.src_center, m.ref_center)).collect();
-    let kept: Vec<_> = registration
-        .matches
-        .iter()
-        .filter(|m| m.inlier)
-        .map(|m| (m.src_center, m.ref_center))
-        .collect();
-    let estimate = registration.pose.as_ref().ok().map(|p| to_f64(&p.transform));
-    let (rmse_m, rre, rte) = errors(&src, estimate.as_ref(), &pair.t_ref_src);
-    let [graph_ms, match_ms, pose_ms] = registration.stage_ms;
-    Ok(PairResult {
-        src: pair.src.clone(),
-        reference: pair.reference.clone(),
-        kind: pair.kind.clone(),
-        accepted: registration.accepted(),
-        success: rmse_m < RMSE_THRESHOLD_M,
-        rmse_m,
-        rre_deg: rre,
-        rte_m: rte,
-        node_tp,
-        node_fp,
-        node_gt: overlap.gt_matches.len(),
-        ir: inlier_ratio(&centers, &pair.t_ref_src),
-        pir: (!kept.is_empty()).then(|| inlier_ratio(&kept, &pair.t_ref_src)),
-        timing_ms: [read_ms, graph_ms, match_ms, pose_ms, total_ms],
-    })
-}
-
-/// RMSE, RRE and RTE of `estimate` (infinite without one).
-fn errors(
-    src: &crate::scene::Scene,
-    estimate: Option<&crate::metrics::Transform64>,
-    truth: &crate::metrics::Transform64,
-) -> (f64, f64, f64) {
-    match estimate {
+    let truth = &pair.t_ref_src;
+    let overlap = NodeOverlap::compute(&src, &reference, truth);
+    let (node_tp, node_fp) = overlap.score_predictions(&estimate.node_ids);
+    let (rmse_m, rre, rte) = match &estimate.pose {
         Some(t) => (rmse(&src.points, t, truth), rre_deg(t, truth), rte_m(t, truth)),
         None => (f64::INFINITY, f64::INFINITY, f64::INFINITY),
-    }
-}
-
-/// One pair in dense mode: IR and PIR over the point (and node-center) correspondences; the
-/// stages are read, coarse, point features + matching, robust solve + ICP, total.
-fn run_dense_pair(
-    pair: &Pair,
-    workspace: &mut Workspace,
-    learned: Option<&crate::learned::LearnedModel>,
-) -> Result<PairResult> {
-    let start = Instant::now();
-    let src = read_scene(&pair.src_dir)?;
-    let reference = read_scene(&pair.ref_dir)?;
-    let read_ms = ms(start);
-    let learned = match learned {
-        Some(l) => l,
-        None => crate::pipeline::shipped_model()?,
     };
-    let dense = crate::dense::register_dense(&src, &reference, workspace, learned)?;
-    let total_ms = ms(start);
-    let overlap = NodeOverlap::compute(&src, &reference, &pair.t_ref_src);
-    let ids: Vec<(u16, u16)> = dense.coarse.matches.iter().map(|m| (m.src_id, m.ref_id)).collect();
-    let (node_tp, node_fp) = overlap.score_predictions(&ids);
-    let kept: Vec<_> = dense
-        .correspondences
-        .iter()
-        .zip(&dense.inliers)
-        .filter(|(_, inlier)| **inlier)
-        .map(|(c, _)| *c)
-        .collect();
-    let estimate = dense.pose.as_ref().map(to_f64);
-    let (rmse_m, rre, rte) = errors(&src, estimate.as_ref(), &pair.t_ref_src);
-    let [coarse_ms, match_ms, solve_ms] = dense.stage_ms;
+    let kept = &estimate.kept;
+    let [a, b, c] = estimate.stage_ms;
     Ok(PairResult {
         src: pair.src.clone(),
         reference: pair.reference.clone(),
         kind: pair.kind.clone(),
-        accepted: dense.accepted(),
+        accepted: estimate.accepted,
         success: rmse_m < RMSE_THRESHOLD_M,
         rmse_m,
         rre_deg: rre,
@@ -184,9 +169,9 @@ fn run_dense_pair(
         node_tp,
         node_fp,
         node_gt: overlap.gt_matches.len(),
-        ir: inlier_ratio(&dense.correspondences, &pair.t_ref_src),
-        pir: (!kept.is_empty()).then(|| inlier_ratio(&kept, &pair.t_ref_src)),
-        timing_ms: [read_ms, coarse_ms, match_ms, solve_ms, total_ms],
+        ir: inlier_ratio(&estimate.correspondences, truth),
+        pir: (!kept.is_empty()).then(|| inlier_ratio(kept, truth)),
+        timing_ms: [read_ms, a, b, c, total_ms],
     })
 }
 

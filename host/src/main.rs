@@ -325,15 +325,13 @@ fn run() -> Result<ExitCode> {
                 add_unknown_labels(model, &[&src_scene, &ref_scene], minilm.as_deref())?;
             }
             if dense {
-                let learned = match learned.as_ref() {
-                    Some(l) => l.clone(),
-                    None => sgreg_host::learned::LearnedModel::shipped()?,
-                };
+                // `load_learned` gives a model for the learned method, the only one dense takes.
+                let learned = learned.as_ref().context("dense mode needs the learned model")?;
                 let registration = sgreg_host::dense::register_dense(
                     &src_scene,
                     &ref_scene,
                     &mut workspace,
-                    &learned,
+                    learned,
                 )?;
                 let report = sgreg_host::report::dense(&src_scene, &registration, truth.as_ref());
                 emit(&report.text, &report.json, json.as_deref())?;

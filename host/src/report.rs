@@ -55,24 +55,12 @@ pub fn registration(
     match &registration.pose {
         Ok(pose) => {
             let t = to_f64(&pose.transform);
-            let m = t.to_homogeneous();
             let _ = writeln!(
                 text,
                 "T_ref_src (inlier ratio {:.2}, {} inliers):",
                 pose.inlier_ratio, pose.inlier_count
             );
-            for r in 0..4 {
-                let _ = writeln!(
-                    text,
-                    "  {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
-                    m[(r, 0)],
-                    m[(r, 1)],
-                    m[(r, 2)],
-                    m[(r, 3)]
-                );
-            }
-            json["T_ref_src"] =
-                (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect();
+            matrix(&mut text, &mut json, &t);
             json["inlier_ratio"] = pose.inlier_ratio.into();
             json["inliers"] = pose.inlier_count.into();
             if let Some(truth) = truth {
@@ -91,6 +79,17 @@ pub fn registration(
     };
     let _ = writeln!(text, "registration {verdict}");
     Report { text, json }
+}
+
+/// Appends the 4 × 4 matrix of `t` to the text and as `T_ref_src` to the JSON.
+fn matrix(text: &mut String, json: &mut serde_json::Value, t: &Transform64) {
+    use std::fmt::Write;
+    let m = t.to_homogeneous();
+    for r in 0..4 {
+        let row: Vec<String> = (0..4).map(|c| format!("{:>12.6}", m[(r, c)])).collect();
+        let _ = writeln!(text, "  {}", row.join(" "));
+    }
+    json["T_ref_src"] = (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect();
 }
 
 /// Appends the errors of `t` against `truth` to both renderings.
@@ -145,14 +144,8 @@ pub fn dense(
     match &registration.pose {
         Some(pose) => {
             let t = to_f64(pose);
-            let m = t.to_homogeneous();
             let _ = writeln!(text, "T_ref_src (dense):");
-            for r in 0..4 {
-                let row: Vec<String> = (0..4).map(|c| format!("{:>12.6}", m[(r, c)])).collect();
-                let _ = writeln!(text, "  {}", row.join(" "));
-            }
-            json["T_ref_src"] =
-                (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>()).collect();
+            matrix(&mut text, &mut json, &t);
             if let Some(truth) = truth {
                 against_truth(&mut text, &mut json, src, &t, truth);
             }

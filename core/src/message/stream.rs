@@ -38,13 +38,12 @@ pub const fn encoded_max(len: usize) -> usize {
 }
 
 /// Encodes `frame` for a byte stream into `out`; returns the bytes written.
-pub fn encode<const M: usize>(frame: &[u8], out: &mut [u8]) -> Result<usize, StreamError> {
-    let mut payload: heapless::Vec<u8, M> = heapless::Vec::new();
-    payload.extend_from_slice(frame).map_err(|_| StreamError::NoRoom)?;
-    payload
-        .extend_from_slice(&CRC32.checksum(frame).to_le_bytes())
-        .map_err(|_| StreamError::NoRoom)?;
-    let written = cobs::try_encode(&payload, out).map_err(|_| StreamError::NoRoom)?;
+pub fn encode(frame: &[u8], out: &mut [u8]) -> Result<usize, StreamError> {
+    let crc = CRC32.checksum(frame).to_le_bytes();
+    let mut encoder = cobs::CobsEncoder::new(&mut *out);
+    encoder.push(frame).map_err(|_| StreamError::NoRoom)?;
+    encoder.push(&crc).map_err(|_| StreamError::NoRoom)?;
+    let written = encoder.finalize();
     *out.get_mut(written).ok_or(StreamError::NoRoom)? = 0;
     Ok(written + 1)
 }
