@@ -12,6 +12,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 
+use crate::dense::link::LinkBytes;
 use crate::io::{Pair, PairSet, read_scene};
 use crate::metrics::{NodeOverlap, RMSE_THRESHOLD_M, inlier_ratio, rmse, rre_deg, rte_m, to_f64};
 use crate::pipeline::{CoarseMethod, Workspace, ms, register};
@@ -59,6 +60,8 @@ pub struct PairResult {
     pub pir: Option<f64>,
     /// Milliseconds per stage of [`STAGES`].
     pub timing_ms: [f64; 5],
+    /// Dense mode: what crossed the link, beside a whole-cloud method's bytes.
+    pub link: Option<LinkBytes>,
 }
 
 /// Runs the benchmark over `set`, calling `progress` after each pair.
@@ -95,6 +98,7 @@ struct Estimate {
     kept: Vec<(Point3<f32>, Point3<f32>)>,
     /// Milliseconds of the three middle [`STAGES`].
     stage_ms: [f64; 3],
+    link: Option<LinkBytes>,
 }
 
 /// Coarse mode: IR and PIR over the matched node centers, stages graph / match / pose.
@@ -107,6 +111,7 @@ fn coarse_estimate(registration: &crate::pipeline::Registration) -> Estimate {
         correspondences: matches.iter().map(|m| (m.src_center, m.ref_center)).collect(),
         kept: matches.iter().filter(|m| m.inlier).map(|m| (m.src_center, m.ref_center)).collect(),
         stage_ms: registration.stage_ms,
+        link: None,
     }
 }
 
@@ -122,6 +127,7 @@ fn dense_estimate(dense: crate::dense::DenseRegistration) -> Estimate {
         kept,
         correspondences: dense.correspondences,
         stage_ms: dense.stage_ms,
+        link: Some(dense.link),
     }
 }
 
@@ -172,6 +178,7 @@ fn run_pair(
         ir: inlier_ratio(&estimate.correspondences, truth),
         pir: (!kept.is_empty()).then(|| inlier_ratio(kept, truth)),
         timing_ms: [read_ms, a, b, c, total_ms],
+        link: estimate.link,
     })
 }
 
@@ -267,15 +274,40 @@ pub fn to_json(results: &[PairResult]) -> serde_json::Value {
     json["per_pair"] = results
         .iter()
         .map(|r| {
-            serde_json::json!({
+            let mut pair = serde_json::json!({
                 "src": r.src, "ref": r.reference, "kind": r.kind, "accepted": r.accepted,
                 "success": r.success, "rmse_m": finite(r.rmse_m), "rre_deg": finite(r.rre_deg),
                 "rte_m": finite(r.rte_m), "node_tp": r.node_tp, "node_fp": r.node_fp,
                 "node_gt": r.node_gt,
-            })
+            });
+            if let Some(link) = &r.link {
+                pair["link_bytes"] = link_json(link);
+            }
+            pair
         })
         .collect();
+    if let Some(total) = link_total(results) {
+        json["link_bytes"] = link_json(&total);
+    }
     json
+}
+
+fn link_json(link: &LinkBytes) -> serde_json::Value {
+    serde_json::json!({
+        "coarse": link.coarse, "dense": link.dense, "total": link.total(),
+        "dense_points": link.dense_points, "whole_cloud": link.whole_cloud,
+    })
+}
+
+/// Link bytes summed over the pairs that report them (dense mode).
+fn link_total(results: &[PairResult]) -> Option<LinkBytes> {
+    let links: Vec<&LinkBytes> = results.iter().filter_map(|r| r.link.as_ref()).collect();
+    (!links.is_empty()).then(|| LinkBytes {
+        coarse: links.iter().map(|l| l.coarse).sum(),
+        dense: links.iter().map(|l| l.dense).sum(),
+        dense_points: links.iter().map(|l| l.dense_points).sum(),
+        whole_cloud: links.iter().map(|l| l.whole_cloud).sum(),
+    })
 }
 
 /// The report as a table for a person.
@@ -324,6 +356,21 @@ pub fn render(results: &[PairResult]) -> String {
             .collect();
         let _ = writeln!(out, "{label:<12} {}", cells.join(""));
     }
+    if let Some(total) = link_total(results) {
+        let pairs = results.iter().filter(|r| r.link.is_some()).count().max(1) as f64;
+        let kb = |b: usize| b as f64 / pairs / 1000.0;
+        let _ = writeln!(
+            out,
+            "\nlink per pair (mean): coarse {:.1} kB + dense {:.1} kB ({:.0} points) = {:.1} kB, \
+             against {:.1} kB for the whole reference cloud at 5 cm as f32 xyz ({:.1} % of it)",
+            kb(total.coarse),
+            kb(total.dense),
+            total.dense_points as f64 / pairs,
+            kb(total.total()),
+            kb(total.whole_cloud),
+            100.0 * total.total() as f64 / total.whole_cloud.max(1) as f64,
+        );
+    }
     out
 }
 
@@ -354,6 +401,7 @@ mod tests {
             ir: 0.5,
             pir: accepted.then_some(1.0),
             timing_ms: [1.0; 5],
+            link: None,
         }
     }
 

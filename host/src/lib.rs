@@ -21,4 +21,5 @@ pub mod robust;
 pub mod scene;
 pub mod stats;
 pub mod synth;
+pub mod viz;
 pub mod voxel;

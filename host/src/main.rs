@@ -86,6 +86,11 @@ enum Command {
         /// Also write the result as JSON to this file ("-" for standard output only).
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
+        /// Draw the registration: FILE.png is a top-down plot (both maps with their node
+        /// matches, green right / red wrong when --gt is given, and the aligned result);
+        /// FILE.ply holds both clouds after alignment. Repeat for several files.
+        #[arg(long, value_name = "FILE")]
+        viz: Vec<PathBuf>,
     },
     /// Run the robust back-end on every correspondence set (*.txt) of a folder.
     ///
@@ -216,6 +221,16 @@ fn main() -> ExitCode {
 }
 
 /// Prints `text` (or only the JSON when `target` is `-`) and writes the JSON to `target`.
+/// Writes every `--viz` file, saying where each went (on standard error: the report may be
+/// JSON on standard output).
+fn write_viz(files: &[PathBuf], input: &sgreg_host::viz::VizInput<'_>) -> Result<()> {
+    for file in files {
+        sgreg_host::viz::write(file, input)?;
+        eprintln!("wrote {}", file.display());
+    }
+    Ok(())
+}
+
 fn emit(text: &str, json: &serde_json::Value, target: Option<&std::path::Path>) -> Result<()> {
     match target {
         Some(path) if path.as_os_str() == "-" => println!("{json:#}"),
@@ -306,7 +321,7 @@ fn run() -> Result<ExitCode> {
             emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Register { src, reference, gt, registration, minilm, json } => {
+        Command::Register { src, reference, gt, registration, minilm, json, viz } => {
             let RegistrationArgs { mode, method, weights } = registration;
             let dense = mode == sgreg_host::bench::Mode::Dense;
             anyhow::ensure!(
@@ -335,6 +350,14 @@ fn run() -> Result<ExitCode> {
                 )?;
                 let report = sgreg_host::report::dense(&src_scene, &registration, truth.as_ref());
                 emit(&report.text, &report.json, json.as_deref())?;
+                let input = sgreg_host::viz::VizInput {
+                    src: &src_scene,
+                    reference: &ref_scene,
+                    matches: &registration.coarse.matches,
+                    estimate: registration.pose.as_ref().map(sgreg_host::metrics::to_f64),
+                    truth: truth.as_ref(),
+                };
+                write_viz(&viz, &input)?;
                 return Ok(if registration.accepted() {
                     ExitCode::SUCCESS
                 } else {
@@ -351,6 +374,18 @@ fn run() -> Result<ExitCode> {
             let report =
                 sgreg_host::report::registration(&src_scene, &registration, truth.as_ref());
             emit(&report.text, &report.json, json.as_deref())?;
+            let input = sgreg_host::viz::VizInput {
+                src: &src_scene,
+                reference: &ref_scene,
+                matches: &registration.matches,
+                estimate: registration
+                    .pose
+                    .as_ref()
+                    .ok()
+                    .map(|p| sgreg_host::metrics::to_f64(&p.transform)),
+                truth: truth.as_ref(),
+            };
+            write_viz(&viz, &input)?;
             Ok(if registration.accepted() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::CorrBench { dir, noise_bound, real_noise_bound, levels, threads, json } => {

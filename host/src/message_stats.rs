@@ -10,15 +10,18 @@ use serde_json::json;
 use sgreg_core::message::profile::{ESP_NOW_V1, UDP};
 use sgreg_core::message::{CoarseSender, PROFILES, SenderConfig, weights_tag};
 
-use crate::dense_message::{DENSE_VOXEL_M, DenseMessage, NodePoints};
+use crate::dense_message::{DenseMessage, NodePoints};
 use crate::io::{PairSet, read_scene};
 use crate::learned::LearnedModel;
 use crate::pipeline::{NODES, Workspace};
 use crate::scene::Scene;
-use crate::voxel::voxel_downsample;
+use sgreg_core::graph::SceneGraph;
 
 /// The published system's coarse cost per node (f32 features, f64 centers), bytes.
 pub const SGREG_PUBLISHED_BYTES_PER_NODE: f64 = 540.0;
+
+/// One full coarse message on one profile: `(profile name, frames, bytes)`.
+pub type ProfileCost = (&'static str, usize, usize);
 
 /// Costs of one scene.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,7 +31,7 @@ pub struct SceneCost {
     /// Nodes sent.
     pub nodes: usize,
     /// Frames and bytes of one full coarse message per profile, in [`PROFILES`] order.
-    pub per_profile: Vec<(&'static str, usize, usize)>,
+    pub per_profile: Vec<ProfileCost>,
     /// Dense message bytes (all nodes, UDP MTU).
     pub dense_bytes: usize,
     /// Points in it (5 cm voxels).
@@ -47,8 +50,12 @@ impl SceneCost {
     }
 }
 
-/// Measures one scene.
-pub fn scene_cost(scene: &Scene, learned: &LearnedModel) -> Result<SceneCost> {
+/// The scene's full coarse message on every profile: `(profile, frames, bytes)`, with the
+/// scene graph it was built from.
+pub fn coarse_cost(
+    scene: &Scene,
+    learned: &LearnedModel,
+) -> Result<(SceneGraph<NODES>, Vec<ProfileCost>)> {
     let resolve = |label: &str| Ok(learned.resolve(label).0);
     let (graph, _) = scene.to_graph_by::<NODES>(resolve)?;
     let mut workspace = Workspace::new();
@@ -69,18 +76,14 @@ pub fn scene_cost(scene: &Scene, learned: &LearnedModel) -> Result<SceneCost> {
             .map_err(|e| anyhow::anyhow!("{}: {}: {e}", scene.name, profile.name))?;
         per_profile.push((profile.name, summary.frames, summary.bytes));
     }
-    let nodes: Vec<NodePoints> = graph
-        .nodes()
-        .iter()
-        .map(|n| {
-            let points: Vec<_> = scene.points_of(n.id).copied().collect();
-            NodePoints {
-                id: n.id,
-                center: n.center,
-                points: voxel_downsample(&points, DENSE_VOXEL_M),
-            }
-        })
-        .collect();
+    Ok((graph, per_profile))
+}
+
+/// Measures one scene.
+pub fn scene_cost(scene: &Scene, learned: &LearnedModel) -> Result<SceneCost> {
+    let (graph, per_profile) = coarse_cost(scene, learned)?;
+    let nodes: Vec<NodePoints> =
+        graph.nodes().iter().map(|n| NodePoints::of_scene(scene, n.id, n.center)).collect();
     let dense = DenseMessage::encode(1, 0, &nodes, UDP.mtu)
         .with_context(|| format!("{}: dense message", scene.name))?;
     Ok(SceneCost {

@@ -141,6 +141,21 @@ pub fn dense(
     json["accepted"] = registration.accepted().into();
     json["timing_ms"] =
         serde_json::json!({"coarse": coarse_ms, "points": points_ms, "solve": solve_ms});
+    let link = &registration.link;
+    let _ = writeln!(
+        text,
+        "link: coarse message {} B (ESP-NOW v1) + dense message {} B ({} points of the matched \
+         reference nodes) = {} B; the whole reference cloud at 5 cm as f32 xyz is {} B",
+        link.coarse,
+        link.dense,
+        link.dense_points,
+        link.total(),
+        link.whole_cloud
+    );
+    json["link_bytes"] = serde_json::json!({
+        "coarse": link.coarse, "dense": link.dense, "total": link.total(),
+        "dense_points": link.dense_points, "whole_cloud": link.whole_cloud,
+    });
     match &registration.pose {
         Some(pose) => {
             let t = to_f64(pose);

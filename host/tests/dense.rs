@@ -32,3 +32,61 @@ fn dense_refinement_registers_and_tightens_the_coarse_pose() {
     assert_eq!(false_accepts, 0, "accepted registrations that are wrong");
     assert!(tighter >= 4, "dense beat coarse RTE on only {tighter} pairs");
 }
+
+#[test]
+fn only_the_matched_reference_nodes_points_cross_the_link() {
+    let learned = LearnedModel::shipped().unwrap();
+    let pairs = generate(&SynthConfig { seed: 4243, pairs: 2, ..Default::default() });
+    let mut workspace = Box::new(Workspace::new());
+    for p in &pairs {
+        let dense = register_dense(&p.src, &p.reference, &mut workspace, &learned).unwrap();
+        let link = dense.link;
+        assert!(link.coarse > 0 && link.dense > 0, "{link:?}");
+        // 6 B per point plus chunk and segment headers: far below 12 B per raw point.
+        assert!(link.dense < link.dense_points * 7 + 64, "{link:?}");
+        // The points sent are those of the matched reference nodes, at most the whole cloud.
+        let matched: std::collections::BTreeSet<u16> =
+            dense.coarse.matches.iter().map(|m| m.ref_id).collect();
+        let matched_points: usize =
+            matched.iter().map(|&id| p.reference.points_of(id).count()).sum();
+        assert!(link.dense_points <= matched_points, "{link:?} vs {matched_points}");
+        assert!(link.dense_points * 12 <= link.whole_cloud, "{link:?}");
+    }
+}
+
+#[test]
+fn viz_writes_a_png_and_a_ply_and_refuses_other_formats() {
+    use sgreg_host::viz::{VizInput, write};
+    let learned = LearnedModel::shipped().unwrap();
+    let p = &generate(&SynthConfig { seed: 4243, pairs: 1, ..Default::default() })[0];
+    let mut workspace = Box::new(Workspace::new());
+    let coarse = register_learned(&p.src, &p.reference, &mut workspace, &learned).unwrap();
+    let input = VizInput {
+        src: &p.src,
+        reference: &p.reference,
+        matches: &coarse.matches,
+        estimate: coarse.pose.as_ref().ok().map(|g| to_f64(&g.transform)),
+        truth: Some(&p.t_ref_src),
+    };
+    let dir = std::env::temp_dir().join(format!("sgreg-viz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("pair.png");
+    write(&png, &input).unwrap();
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let ply = dir.join("pair.ply");
+    write(&ply, &input).unwrap();
+    let bytes = std::fs::read(&ply).unwrap();
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let header = std::str::from_utf8(&bytes[..end]).unwrap();
+    let vertices: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!(vertices > 100);
+    assert_eq!(bytes.len() - end, vertices * 15, "x, y, z f32 and r, g, b u8 per vertex");
+    let err = write(&dir.join("pair.svg"), &input).unwrap_err();
+    assert!(format!("{err:#}").contains(".png or .ply"), "{err:#}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

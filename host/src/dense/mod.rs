@@ -4,6 +4,7 @@
 //! node-center pairs and solved by the hybrid robust back-end with geometric verification.
 
 pub mod fpfh;
+pub mod link;
 
 use std::time::Instant;
 
@@ -24,6 +25,7 @@ use crate::robust::{HybridConfig, solve_verified};
 use crate::scene::Scene;
 use crate::voxel::voxel_downsample;
 use fpfh::{FPFH_DIM, FeatureCloud};
+use link::{LinkBytes, request_points};
 
 /// Points sampled per node (published K_p).
 pub const POINTS_PER_NODE: usize = 256;
@@ -62,6 +64,8 @@ pub struct DenseRegistration {
     pub inliers: Vec<bool>,
     /// Milliseconds: coarse, point features + matching, robust solve + ICP.
     pub stage_ms: [f64; 3],
+    /// What crossed the link: the coarse message and the requested nodes' points.
+    pub link: LinkBytes,
 }
 
 impl DenseRegistration {
@@ -76,11 +80,10 @@ impl DenseRegistration {
     }
 }
 
-/// Up to [`POINTS_PER_NODE`] cloud indices of node `id`'s points: its points voxelised, then an
-/// even stride through them, each mapped to the nearest cloud point (duplicates dropped).
-fn node_samples(scene: &Scene, id: u16, cloud: &FeatureCloud) -> Vec<usize> {
-    let points: Vec<Point3<f32>> = scene.points_of(id).copied().collect();
-    let voxels = voxel_downsample(&points, DENSE_VOXEL_M);
+/// Up to [`POINTS_PER_NODE`] cloud indices of one node's `points`: voxelised, then an even
+/// stride through them, each mapped to the nearest cloud point (duplicates dropped).
+fn node_samples(points: &[Point3<f32>], cloud: &FeatureCloud) -> Vec<usize> {
+    let voxels = voxel_downsample(points, DENSE_VOXEL_M);
     let stride = voxels.len().div_ceil(POINTS_PER_NODE).max(1);
     let mut idx: Vec<usize> = voxels.iter().step_by(stride).map(|p| cloud.nearest(p)).collect();
     idx.sort_unstable();
@@ -144,16 +147,22 @@ pub fn register_dense(
     let coarse_ms = ms(start);
 
     let t_match = Instant::now();
-    // One 5 cm voxelisation per scene: the point features' cloud and the fine ICP's.
-    let fine = [src, reference].map(|s| Cloud::new(&s.points, f64::from(DENSE_VOXEL_M)));
+    // The reference side as it arrives over the link: only the matched nodes' points.
+    let requested: Vec<u16> = coarse.matches.iter().map(|m| m.ref_id).collect();
+    let (received, link) = request_points(reference, &requested, learned)?;
+    let remote: Vec<Point3<f32>> = received.values().flatten().copied().collect();
+    let local = &src.points;
+    // One 5 cm voxelisation per side: the point features' cloud and the fine ICP's.
+    let fine = [local, &remote].map(|points| Cloud::new(points, f64::from(DENSE_VOXEL_M)));
     let mut clouds = fine.each_ref().map(|c| {
         FeatureCloud::new(c.points.iter().map(|p| p.cast::<f32>()).collect(), DENSE_VOXEL_M)
     });
     let mut scores = Box::new(PointScores::new());
     let (mut ps, mut qs, mut conf) = (Vec::new(), Vec::new(), Vec::new());
     for m in &coarse.matches {
-        let a = node_samples(src, m.src_id, &clouds[0]);
-        let b = node_samples(reference, m.ref_id, &clouds[1]);
+        let own: Vec<Point3<f32>> = src.points_of(m.src_id).copied().collect();
+        let a = node_samples(&own, &clouds[0]);
+        let b = received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]));
         for (i, j, c) in match_points(&mut clouds, &a, &b, &mut scores) {
             ps.push(clouds[0].points[i]);
             qs.push(clouds[1].points[j]);
@@ -169,7 +178,7 @@ pub fn register_dense(
 
     let t_solve = Instant::now();
     let (a, b): (Vec<_>, Vec<_>) = correspondences.iter().copied().unzip();
-    let verify = [src, reference].map(|s| Cloud::new(&s.points, VERIFY_VOXEL_M));
+    let verify = [local, &remote].map(|points| Cloud::new(points, VERIFY_VOXEL_M));
     let config = HybridConfig {
         noise_bound: DENSE_NOISE_BOUND_M,
         model: Model::FourDof,
@@ -179,7 +188,7 @@ pub fn register_dense(
     let solved = solve_verified(&a, &b, &config, Some((&verify[0], &verify[1]))).ok();
     // Candidates: the dense solve's pose and the coarse one, each also refined by ICP coarse to
     // fine (the published 20 cm / 0.5 m, then 5 cm voxels within 15 cm); the best verified wins.
-    let coarse_icp = [src, reference].map(|s| Cloud::new(&s.points, ICP_VOXEL_M));
+    let coarse_icp = [local, &remote].map(|points| Cloud::new(points, ICP_VOXEL_M));
     let refine = |t: &Transform| {
         let t = icp(&coarse_icp[0], &coarse_icp[1], t, Model::FourDof, ICP_MAX_DISTANCE_M, 30);
         icp(&fine[0], &fine[1], &t, Model::FourDof, FINE_ICP_MAX_DISTANCE_M, 30)
@@ -218,5 +227,6 @@ pub fn register_dense(
         correspondences,
         inliers,
         stage_ms: [coarse_ms, match_ms, ms(t_solve)],
+        link,
     })
 }

@@ -163,7 +163,7 @@ const FONT_PATHS: &[&str] = &[
 ];
 
 /// Registers the first font found as "sans-serif"; false when there is none.
-fn register_font() -> bool {
+pub(crate) fn register_font() -> bool {
     static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *REGISTERED.get_or_init(|| {
         FONT_PATHS.iter().filter_map(|p| std::fs::read(p).ok()).any(|bytes| {
