@@ -21,7 +21,7 @@ use crate::robust::thinning::{NMS_RADIUS_M, VOXEL_M, nms, voxel_top_k};
 use crate::robust::verify::{
     Cloud, ICP_MAX_DISTANCE_M, ICP_VOXEL_M, VERIFY_VOXEL_M, icp, verification_score,
 };
-use crate::robust::{HybridConfig, solve_verified};
+use crate::robust::{HybridConfig, solve, solve_verified};
 use crate::scene::Scene;
 use crate::voxel::voxel_downsample;
 use fpfh::{FPFH_DIM, FeatureCloud};
@@ -47,6 +47,14 @@ pub const MAX_CORRESPONDENCES: usize = 1500;
 pub const DENSE_NOISE_BOUND_M: f32 = 0.1;
 /// Largest pair distance of the fine ICP, metres.
 pub const FINE_ICP_MAX_DISTANCE_M: f64 = 0.15;
+/// A node pair proposes its own pose when it has at least this many point matches.
+pub const MIN_LOCAL_MATCHES: usize = 8;
+/// Node-pair poses that join the global and the coarse pose, best rough verification first.
+pub const NODE_CANDIDATES: usize = 2;
+/// A candidate pose competes on verification only with at least this share of the best
+/// candidate's correspondence inliers (verification alone can prefer a pose that lays the
+/// source on one remote object).
+pub const MIN_SUPPORT_SHARE: f64 = 0.5;
 /// Accept a dense estimate with at least this many inlier correspondences.
 pub const DENSE_ACCEPT_MIN_INLIERS: usize = 30;
 
@@ -159,7 +167,10 @@ pub fn register_dense(
     });
     let mut scores = Box::new(PointScores::new());
     let (mut ps, mut qs, mut conf) = (Vec::new(), Vec::new(), Vec::new());
+    // Where each node pair's point matches start in `ps` / `qs`.
+    let mut groups = Vec::with_capacity(coarse.matches.len() + 1);
     for m in &coarse.matches {
+        groups.push(ps.len());
         let own: Vec<Point3<f32>> = src.points_of(m.src_id).copied().collect();
         let a = node_samples(&own, &clouds[0]);
         let b = received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]));
@@ -169,6 +180,7 @@ pub fn register_dense(
             conf.push(c * m.confidence);
         }
     }
+    groups.push(ps.len());
     let kept = nms(&ps, &conf, NMS_RADIUS_M);
     let kept = voxel_top_k(&ps, &conf, &kept, VOXEL_M, PER_VOXEL, MAX_CORRESPONDENCES);
     let mut correspondences: Vec<(Point3<f32>, Point3<f32>)> =
@@ -186,41 +198,68 @@ pub fn register_dense(
         ..HybridConfig::default()
     };
     let solved = solve_verified(&a, &b, &config, Some((&verify[0], &verify[1]))).ok();
-    // Candidates: the dense solve's pose and the coarse one, each also refined by ICP coarse to
-    // fine (the published 20 cm / 0.5 m, then 5 cm voxels within 15 cm); the best verified wins.
     let coarse_icp = [local, &remote].map(|points| Cloud::new(points, ICP_VOXEL_M));
     let refine = |t: &Transform| {
         let t = icp(&coarse_icp[0], &coarse_icp[1], t, Model::FourDof, ICP_MAX_DISTANCE_M, 30);
         icp(&fine[0], &fine[1], &t, Model::FourDof, FINE_ICP_MAX_DISTANCE_M, 30)
     };
     let dense_pose = solved.as_ref().map(|s| s.transform);
-    // The coarse pose competes only when it is not the same answer (within 10 cm and 1°).
-    let coarse_pose = coarse.pose.as_ref().ok().map(|p| p.transform).filter(|c| {
-        dense_pose.is_none_or(|d| {
-            let (d64, c64) = (to_f64(&d), to_f64(c));
-            crate::metrics::rte_m(&d64, &c64) > 0.1 || crate::metrics::rre_deg(&d64, &c64) > 1.0
-        })
-    });
-    let candidates = dense_pose.into_iter().chain(coarse_pose);
-    // ICP can slide along repeated structure, so each candidate competes unrefined too.
+    // Candidates: the global solve's pose, the coarse pose, and the best few (by verification on
+    // the coarse ICP clouds) of one pose per node pair from its own point matches, which a wrong
+    // node match elsewhere cannot pull. Each is refined by ICP coarse to fine (the published
+    // 20 cm / 0.5 m, then 5 cm voxels within 15 cm) and competes raw and refined on fine
+    // verification (ICP can slide along repeated structure).
+    let per_node = groups
+        .windows(2)
+        .filter(|w| w[1] - w[0] >= MIN_LOCAL_MATCHES)
+        .filter_map(|w| solve(&ps[w[0]..w[1]], &qs[w[0]..w[1]], &config).ok().map(|s| s.transform));
+    let [src_icp, ref_icp] = &coarse_icp;
+    let rough = |t: &Transform| {
+        verification_score(src_icp, ref_icp, &to_f64(t), ICP_MAX_DISTANCE_M, ICP_VOXEL_M)
+    };
+    let mut ranked: Vec<(f64, Transform)> = per_node.map(|t| (rough(&t), t)).collect();
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+    // The global and the coarse pose always compete; the best node-pair poses join them.
+    let coarse_pose = coarse.pose.as_ref().ok().map(|p| p.transform);
+    let fixed: Vec<Transform> = dense_pose.into_iter().chain(coarse_pose).collect();
+    let fixed_len = fixed.len();
+    let mut shortlist: Vec<Transform> = Vec::new();
+    for t in fixed.into_iter().chain(ranked.into_iter().map(|(_, t)| t)) {
+        let distinct = |s: &Transform| {
+            let (a, b) = (to_f64(s), to_f64(&t));
+            crate::metrics::rte_m(&a, &b) > 0.1 || crate::metrics::rre_deg(&a, &b) > 1.0
+        };
+        if shortlist.len() >= fixed_len + NODE_CANDIDATES {
+            break;
+        }
+        if shortlist.iter().all(distinct) {
+            shortlist.push(t);
+        }
+    }
     let score = |t: &Transform| {
         let (voxel, reach) = (f64::from(DENSE_VOXEL_M), FINE_ICP_MAX_DISTANCE_M);
         verification_score(&fine[0], &fine[1], &to_f64(t), reach, voxel)
     };
-    let pose = candidates
+    let inlier_flags = |t: &Transform| -> Vec<bool> {
+        a.iter().zip(&b).map(|(p, q)| (q - t * p).norm() < DENSE_NOISE_BOUND_M).collect()
+    };
+    let support = |t: &Transform| inlier_flags(t).iter().filter(|&&i| i).count();
+    let scored: Vec<(f64, usize, Transform)> = shortlist
+        .into_iter()
         .flat_map(|t| [t, refine(&t)])
-        .map(|t| (score(&t), t))
+        .map(|t| (score(&t), support(&t), t))
+        .collect();
+    // A pose the correspondences hardly support is not trusted on verification alone.
+    let most = scored.iter().map(|c| c.1).max().unwrap_or(0);
+    let pose = scored
+        .into_iter()
+        .filter(|c| c.1 as f64 >= MIN_SUPPORT_SHARE * most as f64)
         .fold(None, |best: Option<(f64, Transform)>, c| match best {
             Some(b) if b.0 >= c.0 => Some(b),
-            _ => Some(c),
+            _ => Some((c.0, c.2)),
         })
         .map(|(_, t)| t);
-    let inliers = match &pose {
-        Some(t) => {
-            a.iter().zip(&b).map(|(p, q)| (q - t * p).norm() < DENSE_NOISE_BOUND_M).collect()
-        }
-        None => vec![false; a.len()],
-    };
+    let inliers = pose.as_ref().map_or_else(|| vec![false; a.len()], inlier_flags);
     Ok(DenseRegistration {
         coarse,
         pose,
