@@ -12,6 +12,7 @@ use crate::matching::{
     DescriptorScoreConfig, Descriptors, Match, MatrixError, NodeMatchConfig, ScoreMatrix,
     TopKError, match_nodes,
 };
+use crate::message::RemoteNode;
 use crate::pose::{Correspondences, GncConfig, GncResult, PoseError, gnc_tls};
 
 /// Settings of every stage, defaults as published.
@@ -214,17 +215,64 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         matches: heapless::Vec<Match, M>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
+        let [src, reference] = [centers(&self.graphs[0]), centers(&self.graphs[1])];
+        self.solve_centers(matches, &src, &reference, config)
+    }
+
+    /// GNC-TLS on matched centers, looked up by node index in `src_centers` / `ref_centers`.
+    fn solve_centers(
+        &mut self,
+        matches: heapless::Vec<Match, M>,
+        src_centers: &[Point3<f32>],
+        ref_centers: &[Point3<f32>],
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
         let count = matches.len();
-        let (src_nodes, ref_nodes) = (self.graphs[0].nodes(), self.graphs[1].nodes());
         for ((m, p), q) in matches.iter().zip(&mut self.src_centers).zip(&mut self.ref_centers) {
-            // Match indices come from score rows/columns sized by these same graphs.
-            *p = src_nodes.get(usize::from(m.src)).map_or(*p, |n| n.center);
-            *q = ref_nodes.get(usize::from(m.reference)).map_or(*q, |n| n.center);
+            // Match indices come from score rows/columns sized by these same node sets.
+            *p = src_centers.get(usize::from(m.src)).copied().unwrap_or(*p);
+            *q = ref_centers.get(usize::from(m.reference)).copied().unwrap_or(*q);
         }
         let pairs = Correspondences::new(&self.src_centers[..count], &self.ref_centers[..count]);
         let pose = gnc_tls(&pairs, &config.gnc, &mut self.weights, &mut self.inliers)?;
         let inliers = self.inliers[..count].iter().copied().collect();
         Ok(CoarseResult { matches, inliers, pose })
+    }
+
+    /// Registers this agent's graph `own` (the source) onto a remote agent's nodes as its coarse
+    /// message delivered them (the reference): builds edges and triplets and encodes `own` only,
+    /// since the remote features arrive in the message; then dual softmax, mutual top-k and GNC
+    /// on the centers. Only complete remote nodes take part; their indices in the result are
+    /// positions among [`RemoteMap::complete`](crate::message::RemoteMap::complete).
+    pub fn register_remote<'r>(
+        &mut self,
+        own: &SceneGraph<N>,
+        remote: impl IntoIterator<Item = &'r RemoteNode>,
+        classes: &LabelClasses,
+        model: &sgreg_weights::Model<'_>,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
+        self.graphs[0].clone_from(own);
+        self.graphs[0].drop_labels(&classes.ceiling);
+        self.edges[0] = Edges::build(&self.graphs[0], classes)?;
+        self.triplets[0].fill(&self.graphs[0], &self.edges[0]);
+        self.features[0] = encode(&self.graphs[0], &self.triplets[0], model, &mut self.encoder)?;
+        self.graphs[1] = SceneGraph::new();
+        self.features[1].clear();
+        let mut ref_centers: heapless::Vec<Point3<f32>, N> = heapless::Vec::new();
+        for node in remote.into_iter().filter(|n| n.is_complete()) {
+            let [x, y, z] = node.center;
+            if self.features[1].push(node.feature).is_err()
+                || ref_centers.push(Point3::new(x, y, z)).is_err()
+            {
+                return Err(CoarseError::Graph(GraphError::CapacityExceeded { capacity: N }));
+            }
+        }
+        let [src, reference] = &self.features;
+        feature_scores(src, reference, &mut self.scores)?;
+        let matches = match_nodes(&mut self.scores, &config.matching)?;
+        let src_centers = centers(&self.graphs[0]);
+        self.solve_centers(matches, &src_centers, &ref_centers, config)
     }
 
     /// Edges of `[source, reference]` as prepared.
@@ -236,4 +284,14 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     pub fn triplets(&self) -> &[Triplets<N>; 2] {
         &self.triplets
     }
+}
+
+/// The node centers of `graph`, in node order.
+fn centers<const N: usize>(graph: &SceneGraph<N>) -> heapless::Vec<Point3<f32>, N> {
+    let mut out = heapless::Vec::new();
+    for node in graph.nodes() {
+        // A graph of capacity N holds at most N nodes.
+        let _ = out.push(node.center);
+    }
+    out
 }

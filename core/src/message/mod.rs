@@ -14,6 +14,7 @@
 //! * [`sender`] / [`receiver`]: full and delta messages; a fixed-capacity remote graph that
 //!   survives loss, duplicates and reordering because every frame stands on its own.
 //! * [`stream`]: COBS framing with a CRC-32 trailer for UART radios.
+//! * [`graph_blob`]: an agent's own scene graph as a postcard blob (the mapping module's output).
 //!
 //! Sizes, unsigned: header 10 B, CRC 2 B, whole node 137 B (138 B for ids ≥ 128) — a 250 B
 //! frame carries one node in 149–150 B, a 1472 B frame ten in ≈ 1,380 B. Links under 150 B split each feature into
@@ -21,6 +22,7 @@
 
 pub mod auth;
 pub mod frame;
+pub mod graph_blob;
 pub mod profile;
 pub mod receiver;
 pub mod sender;
@@ -29,6 +31,7 @@ pub mod wire;
 
 pub use auth::{MacKey, ReplayError, ReplayGuard};
 pub use frame::{DecodedRecord, Frame, FrameError, FrameWriter};
+pub use graph_blob::{GraphBlobError, graph_blob_max_len, read_graph_blob, write_graph_blob};
 pub use profile::{PROFILES, Profile};
 pub use receiver::{ApplyReport, MessageError, RemoteMap, RemoteNode};
 pub use sender::{CoarseSender, MessageSummary, SendError, SenderConfig};
