@@ -83,6 +83,8 @@ pub struct CoarseWorkspace<const N: usize, const M: usize> {
     inliers: [bool; M],
     encoder: EncoderScratch<N, { crate::graph::triplets::DEFAULT_TRIPLETS_PER_NODE }>,
     features: [NodeFeatures<N>; 2],
+    /// Centers of the received remote nodes (reference frame), in match-index order.
+    remote_centers: heapless::Vec<Point3<f32>, N>,
 }
 
 impl<const N: usize, const M: usize> Default for CoarseWorkspace<N, M> {
@@ -104,18 +106,19 @@ pub struct CoarseResult<const M: usize> {
 
 impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     /// Empty buffers.
-    pub fn new() -> Self {
+    pub const fn new() -> Self {
         Self {
             graphs: [SceneGraph::new(), SceneGraph::new()],
-            edges: [Edges::default(), Edges::default()],
+            edges: [Edges::new(), Edges::new()],
             triplets: [Triplets::new(), Triplets::new()],
             scores: ScoreMatrix::new(),
-            src_centers: [Point3::origin(); M],
-            ref_centers: [Point3::origin(); M],
+            src_centers: [Point3::new(0.0, 0.0, 0.0); M],
+            ref_centers: [Point3::new(0.0, 0.0, 0.0); M],
             weights: [0.0; M],
             inliers: [false; M],
             encoder: EncoderScratch::new(),
             features: [NodeFeatures::new(), NodeFeatures::new()],
+            remote_centers: heapless::Vec::new(),
         }
     }
 
@@ -240,10 +243,10 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     }
 
     /// Registers this agent's graph `own` (the source) onto a remote agent's nodes as its coarse
-    /// message delivered them (the reference): builds edges and triplets and encodes `own` only,
-    /// since the remote features arrive in the message; then dual softmax, mutual top-k and GNC
-    /// on the centers. Only complete remote nodes take part; their indices in the result are
-    /// positions among [`RemoteMap::complete`](crate::message::RemoteMap::complete).
+    /// message delivered them (the reference): [`encode_own`](Self::encode_own),
+    /// [`receive`](Self::receive), [`match_received`](Self::match_received) and
+    /// [`solve_received`](Self::solve_received). Only `own` is encoded: the remote features
+    /// arrive in the message.
     pub fn register_remote<'r>(
         &mut self,
         own: &SceneGraph<N>,
@@ -252,26 +255,65 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         model: &sgreg_weights::Model<'_>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
+        self.encode_own(own, classes, model)?;
+        self.receive(remote)?;
+        let matches = self.match_received(config)?;
+        self.solve_received(matches, config)
+    }
+
+    /// Edges, triplets and int8 features of this agent's own graph (the source side).
+    pub fn encode_own(
+        &mut self,
+        own: &SceneGraph<N>,
+        classes: &LabelClasses,
+        model: &sgreg_weights::Model<'_>,
+    ) -> Result<(), CoarseError> {
         self.graphs[0].clone_from(own);
         self.graphs[0].drop_labels(&classes.ceiling);
         self.edges[0] = Edges::build(&self.graphs[0], classes)?;
         self.triplets[0].fill(&self.graphs[0], &self.edges[0]);
         self.features[0] = encode(&self.graphs[0], &self.triplets[0], model, &mut self.encoder)?;
+        Ok(())
+    }
+
+    /// Takes the complete nodes of a remote map as the reference side; match indices then refer
+    /// to their order here.
+    pub fn receive<'r>(
+        &mut self,
+        remote: impl IntoIterator<Item = &'r RemoteNode>,
+    ) -> Result<(), CoarseError> {
         self.graphs[1] = SceneGraph::new();
         self.features[1].clear();
-        let mut ref_centers: heapless::Vec<Point3<f32>, N> = heapless::Vec::new();
+        self.remote_centers.clear();
         for node in remote.into_iter().filter(|n| n.is_complete()) {
             let [x, y, z] = node.center;
-            if self.features[1].push(node.feature).is_err()
-                || ref_centers.push(Point3::new(x, y, z)).is_err()
-            {
+            let full = self.features[1].push(node.feature).is_err()
+                || self.remote_centers.push(Point3::new(x, y, z)).is_err();
+            if full {
                 return Err(CoarseError::Graph(GraphError::CapacityExceeded { capacity: N }));
             }
         }
+        Ok(())
+    }
+
+    /// Dual softmax and mutual top-k between the own features and the received ones.
+    pub fn match_received(
+        &mut self,
+        config: &CoarseConfig,
+    ) -> Result<heapless::Vec<Match, M>, CoarseError> {
         let [src, reference] = &self.features;
         feature_scores(src, reference, &mut self.scores)?;
-        let matches = match_nodes(&mut self.scores, &config.matching)?;
+        Ok(match_nodes(&mut self.scores, &config.matching)?)
+    }
+
+    /// GNC-TLS on the own and received centers of `matches`.
+    pub fn solve_received(
+        &mut self,
+        matches: heapless::Vec<Match, M>,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
         let src_centers = centers(&self.graphs[0]);
+        let ref_centers = self.remote_centers.clone();
         self.solve_centers(matches, &src_centers, &ref_centers, config)
     }
 

@@ -1,58 +1,150 @@
 //! sgreg-core as firmware.
 //!
 //! On `thumbv7em-none-eabihf` this is a bare-metal Cortex-M4F image (cortex-m-rt, no heap, no
-//! global allocator: it would not link if the core needed `alloc`) that registers the sample
-//! office and reports over semihosting. On the host the same run prints the same summary, so
-//! the two can be compared bit for bit.
+//! global allocator: it would not link if the core needed `alloc`) that registers its own
+//! scene graph against a received coarse message ([`scenario`]) and reports over semihosting:
+//! the result, the SysTick ticks of each stage (under `qemu -icount shift=0` they advance with
+//! executed instructions; a delay loop of known length calibrates them) and the peak stack.
+//!
+//! On the host the binary is the runner: `sgreg-firmware-sim` prints the same result lines
+//! from the same core, and `sgreg-firmware-sim report` builds the firmware, runs it in QEMU
+//! and prints the JSON report (see `--help`).
 #![cfg_attr(target_os = "none", no_std)]
 #![cfg_attr(target_os = "none", no_main)]
-#![forbid(unsafe_code)]
+// The core forbids unsafe code; the firmware needs it once, to read the painted stack.
+#![deny(unsafe_code)]
 
 mod scenario;
 
 #[cfg(target_os = "none")]
 mod firmware {
-    use cortex_m_rt::entry;
-    use cortex_m_semihosting::{debug, hprintln};
+    use core::fmt::Write;
+    use core::sync::atomic::{AtomicU32, Ordering};
+
+    use cortex_m::peripheral::SYST;
+    use cortex_m::peripheral::syst::SystClkSource;
+    use cortex_m_rt::{entry, exception};
+    use cortex_m_semihosting::{debug, hio};
     use panic_halt as _;
     use sgreg_core::coarse::CoarseWorkspace;
+    use sgreg_core::message::RemoteMap;
+
+    use crate::scenario::{MATCHES, NODES, Stage, run, write_summary};
+
+    /// SysTick reload: the full 24 bits.
+    const RELOAD: u32 = 0x00FF_FFFF;
+    /// Iterations of the calibration loop (`subs; bne`: 2 instructions each, plus 2).
+    const CALIBRATION_LOOPS: u32 = 1_000_000;
+
+    /// SysTick wraps so far (each is `RELOAD + 1` ticks).
+    static WRAPS: AtomicU32 = AtomicU32::new(0);
+
+    #[exception]
+    fn SysTick() {
+        WRAPS.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Ticks since the clock started (wraps counted by the SysTick exception).
+    fn ticks() -> u64 {
+        loop {
+            let wraps = WRAPS.load(Ordering::Relaxed);
+            let current = SYST::get_current();
+            if WRAPS.load(Ordering::Relaxed) == wraps {
+                return u64::from(wraps) * u64::from(RELOAD + 1) + u64::from(RELOAD - current);
+            }
+        }
+    }
+
+    /// Bytes of stack ever used: cortex-m-rt paints the stack (`paint-stack`) before `main`;
+    /// the lowest word no longer painted marks the deepest the stack reached.
+    #[allow(unsafe_code)]
+    fn peak_stack_bytes() -> usize {
+        unsafe extern "C" {
+            static _stack_end: u32;
+            static _stack_start: u32;
+        }
+        let low = core::ptr::addr_of!(_stack_end) as usize;
+        let high = core::ptr::addr_of!(_stack_start) as usize;
+        let mut address = low;
+        while address < high {
+            // SAFETY: every word in [_stack_end, _stack_start) is RAM the linker reserved for
+            // the stack; reading it has no side effect.
+            let word = unsafe { core::ptr::read_volatile(address as *const u32) };
+            if word != cortex_m_rt::STACK_PAINT_VALUE {
+                break;
+            }
+            address += 4;
+        }
+        high - address
+    }
 
     #[entry]
     fn main() -> ! {
-        let mut workspace = CoarseWorkspace::new();
-        match super::scenario::run(&mut workspace) {
-            Ok(s) => {
-                hprintln!("matches {} inliers {}", s.matches, s.inliers);
-                hprintln!("yaw_rad {} t_m {:?}", s.yaw_rad, s.translation_m);
-                hprintln!("pose_bits {:08x?}", s.pose_bits);
-                hprintln!("feature_hash {:08x}", s.feature_hash);
-                debug::exit(debug::EXIT_SUCCESS);
-            }
-            Err(e) => {
-                hprintln!("error: {}", e);
-                debug::exit(debug::EXIT_FAILURE);
-            }
-        }
+        // Placed in .bss by the linker (cortex-m-rt hands `static mut` here out as `&'static
+        // mut`), so they count as static RAM and never sit on the stack.
+        static mut WORKSPACE: CoarseWorkspace<NODES, MATCHES> = CoarseWorkspace::new();
+        static mut REMOTE: RemoteMap<NODES> = RemoteMap::new([0; 3], None);
+
+        let code = report(WORKSPACE, REMOTE);
+        debug::exit(code);
         loop {
             cortex_m::asm::wfi();
+        }
+    }
+
+    fn report(
+        workspace: &mut CoarseWorkspace<NODES, MATCHES>,
+        remote: &mut RemoteMap<NODES>,
+    ) -> debug::ExitStatus {
+        let Ok(mut out) = hio::hstdout() else { return debug::EXIT_FAILURE };
+        let Some(peripherals) = cortex_m::Peripherals::take() else {
+            return debug::EXIT_FAILURE;
+        };
+        let mut syst = peripherals.SYST;
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(RELOAD);
+        syst.clear_current();
+        syst.enable_interrupt();
+        syst.enable_counter();
+        // The first reload (from the cleared 0 to RELOAD) is not a wrap: start after it.
+        while SYST::get_current() == 0 {}
+
+        let start = ticks();
+        cortex_m::asm::delay(CALIBRATION_LOOPS);
+        let calibration = ticks() - start;
+        let _ =
+            writeln!(out, "calibration {} {}", calibration, 2 * u64::from(CALIBRATION_LOOPS) + 2);
+
+        let mut stage_ticks = [0u64; Stage::ALL.len()];
+        let mut last = ticks();
+        let result = run(workspace, remote, |stage| {
+            let now = ticks();
+            if let Some(slot) = Stage::ALL.iter().position(|&s| s == stage) {
+                stage_ticks[slot] = now - last;
+            }
+            last = now;
+        });
+        for (stage, t) in Stage::ALL.iter().zip(stage_ticks) {
+            let _ = writeln!(out, "stage {} {}", stage.name(), t);
+        }
+        let _ = writeln!(out, "stack {}", peak_stack_bytes());
+        match result {
+            Ok(summary) => {
+                let _ = write_summary(&mut out, &summary);
+                debug::EXIT_SUCCESS
+            }
+            Err(e) => {
+                let _ = writeln!(out, "error: {e}");
+                debug::EXIT_FAILURE
+            }
         }
     }
 }
 
 #[cfg(not(target_os = "none"))]
+mod runner;
+
+#[cfg(not(target_os = "none"))]
 fn main() -> std::process::ExitCode {
-    let mut workspace = Box::new(sgreg_core::coarse::CoarseWorkspace::new());
-    match scenario::run(&mut workspace) {
-        Ok(s) => {
-            println!("matches {} inliers {}", s.matches, s.inliers);
-            println!("yaw_rad {} t_m {:?}", s.yaw_rad, s.translation_m);
-            println!("pose_bits {:08x?}", s.pose_bits);
-            println!("feature_hash {:08x}", s.feature_hash);
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    runner::main()
 }

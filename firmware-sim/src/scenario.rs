@@ -1,40 +1,90 @@
-//! The run the firmware performs, shared with the host build so both compute the same thing:
-//! coarse registration of the core's sample office with the learned int8 encoder and the
-//! shipped weights.
+//! The run the firmware performs, shared with the host build so both compute the same thing.
+//!
+//! A companion board holds its own scene graph (a postcard blob from its mapping module) and
+//! receives the reference agent's coarse message as radio frames. It decodes the blob, applies
+//! the frames to a remote map, encodes its own graph with the shipped int8 weights, matches it
+//! against the received features and solves the pose with GNC on the matched centers. Both
+//! inputs are written by `build.rs`.
+
+use core::fmt::Write;
 
 use sgreg_core::coarse::{CoarseConfig, CoarseError, CoarseWorkspace};
-use sgreg_core::graph::{ClassNames, GraphError, LabelClasses};
-use sgreg_core::sample::{RelabelError, office_reference, office_source, relabel};
+use sgreg_core::graph::{ClassNames, LabelClasses};
+use sgreg_core::message::{
+    GraphBlobError, MessageError, RemoteMap, ReplayGuard, read_graph_blob, weights_tag,
+};
 
-/// Node capacity on the device: the sample has 30 objects.
-pub const NODES: usize = 32;
+/// Node capacity on the device (graphs of up to 64 nodes).
+pub const NODES: usize = 64;
 /// Match capacity (mutual top-3).
 pub const MATCHES: usize = 3 * NODES;
 
-/// What the firmware reports: the pose and the bits of its first row, for bit-exact comparison.
+/// The own scene graph as the mapping module hands it over.
+pub static OWN_GRAPH: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/own_graph.bin"));
+/// The reference agent's coarse message: frames, each behind a little-endian u16 length.
+pub static FRAMES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/frames.bin"));
+
+/// The stages the firmware times, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Parsing the weights and decoding the own graph blob.
+    Setup,
+    /// Checking the frames and applying them to the remote map.
+    Receive,
+    /// Edges, triplets and the int8 encoder over the own graph.
+    Encode,
+    /// Scores, dual softmax and mutual top-3 against the received features.
+    Match,
+    /// GNC-TLS on the matched centers.
+    Pose,
+}
+
+impl Stage {
+    /// Every stage, in order.
+    pub const ALL: [Stage; 5] = [Self::Setup, Self::Receive, Self::Encode, Self::Match, Self::Pose];
+
+    /// Lower-case name, as reported.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Setup => "setup",
+            Self::Receive => "receive",
+            Self::Encode => "encode",
+            Self::Match => "match",
+            Self::Pose => "pose",
+        }
+    }
+}
+
+/// What the run produced; [`write_summary`] prints it the same way on both builds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {
+    /// Nodes of the own graph.
+    pub own_nodes: usize,
+    /// Complete remote nodes received.
+    pub remote_nodes: usize,
+    /// Frames received.
+    pub frames: usize,
     /// Node matches found.
     pub matches: usize,
     /// GNC inliers among them.
     pub inliers: usize,
-    /// Estimated yaw, radians.
-    pub yaw_rad: f32,
-    /// Estimated translation, metres.
-    pub translation_m: [f32; 3],
-    /// Every entry of the estimated 3×4 `[R | t]`, as raw f32 bits (row-major).
+    /// Every entry of the estimated 3×4 `[R | t]` (`T_ref_src`), as raw f32 bits, row-major.
     pub pose_bits: [u32; 12],
-    /// FNV-1a over every int8 feature value and scale bits of both graphs (golden vector).
+    /// FNV-1a over the own graph's int8 features and scale bits (golden vector).
     pub feature_hash: u32,
 }
 
-/// Why the scenario failed.
+/// Why the run failed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ScenarioError {
     /// The weights do not parse.
     Weights(sgreg_weights::FormatError),
-    /// A sample label is not in the label table.
-    Sample(RelabelError),
+    /// The own graph blob is invalid.
+    Graph(GraphBlobError),
+    /// The frame container is truncated.
+    Frames,
+    /// A frame was refused.
+    Message(MessageError),
     /// Registration failed.
     Coarse(CoarseError),
 }
@@ -43,43 +93,72 @@ impl core::fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::Weights(e) => write!(f, "weights: {e}"),
-            Self::Sample(e) => write!(f, "{e}"),
+            Self::Graph(e) => write!(f, "{e}"),
+            Self::Frames => f.write_str("frames: truncated container"),
+            Self::Message(e) => write!(f, "frame: {e}"),
             Self::Coarse(e) => write!(f, "{e}"),
         }
     }
 }
 
-impl From<CoarseError> for ScenarioError {
-    fn from(e: CoarseError) -> Self {
-        Self::Coarse(e)
-    }
+/// The length-prefixed frames of `container`.
+fn frames(container: &[u8]) -> impl Iterator<Item = Result<&[u8], ScenarioError>> {
+    let mut rest = container;
+    core::iter::from_fn(move || {
+        if rest.is_empty() {
+            return None;
+        }
+        let Some((len, after)) = rest.split_first_chunk::<2>() else {
+            rest = &[];
+            return Some(Err(ScenarioError::Frames));
+        };
+        let len = usize::from(u16::from_le_bytes(*len));
+        let Some((frame, after)) = after.split_at_checked(len) else {
+            rest = &[];
+            return Some(Err(ScenarioError::Frames));
+        };
+        rest = after;
+        Some(Ok(frame))
+    })
 }
 
-impl From<GraphError> for ScenarioError {
-    fn from(e: GraphError) -> Self {
-        Self::Coarse(CoarseError::Graph(e))
-    }
-}
-
-/// Registers the sample source view onto the reference view.
-pub fn run(workspace: &mut CoarseWorkspace<NODES, MATCHES>) -> Result<Summary, ScenarioError> {
+/// Runs the registration, calling `mark` at the end of each [`Stage`].
+pub fn run(
+    workspace: &mut CoarseWorkspace<NODES, MATCHES>,
+    remote: &mut RemoteMap<NODES>,
+    mut mark: impl FnMut(Stage),
+) -> Result<Summary, ScenarioError> {
     let model = sgreg_weights::shipped().map_err(ScenarioError::Weights)?;
     let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
-    let src = relabel(&office_source::<NODES>()?, &model.names).map_err(ScenarioError::Sample)?;
-    let reference =
-        relabel(&office_reference::<NODES>()?, &model.names).map_err(ScenarioError::Sample)?;
+    let own = read_graph_blob::<NODES>(OWN_GRAPH).map_err(ScenarioError::Graph)?;
     let config = CoarseConfig::default();
-    workspace.prepare(&src, &reference, &classes)?;
-    let matches = workspace.match_nodes_learned(&model, &config)?;
+    mark(Stage::Setup);
+
+    remote.reset(weights_tag(&model), None);
+    let mut guard = ReplayGuard::<4>::new();
+    let mut received = 0;
+    for frame in frames(FRAMES) {
+        remote.apply(frame?, None, &mut guard).map_err(ScenarioError::Message)?;
+        received += 1;
+    }
+    workspace.receive(remote.nodes()).map_err(ScenarioError::Coarse)?;
+    mark(Stage::Receive);
+
+    workspace.encode_own(&own, &classes, &model).map_err(ScenarioError::Coarse)?;
+    mark(Stage::Encode);
+    let matches = workspace.match_received(&config).map_err(ScenarioError::Coarse)?;
+    mark(Stage::Match);
+    let result = workspace.solve_received(matches, &config).map_err(ScenarioError::Coarse)?;
+    mark(Stage::Pose);
+
     let mut feature_hash = 0x811c_9dc5u32;
-    for feature in workspace.features().iter().flat_map(|side| side.iter()) {
+    for feature in workspace.features()[0] {
         let bytes =
             feature.values.iter().map(|&v| v as u8).chain(feature.scale.to_bits().to_le_bytes());
         for b in bytes {
             feature_hash = (feature_hash ^ u32::from(b)).wrapping_mul(0x0100_0193);
         }
     }
-    let result = workspace.solve(matches, &config)?;
     let t = result.pose.transform;
     let (r, v) = (t.rotation.matrix(), t.translation.vector);
     let mut pose_bits = [0u32; 12];
@@ -88,16 +167,24 @@ pub fn run(workspace: &mut CoarseWorkspace<NODES, MATCHES>) -> Result<Summary, S
         *bits = if col < 3 { r[(row, col)] } else { v[row] }.to_bits();
     }
     Ok(Summary {
+        own_nodes: own.len(),
+        remote_nodes: remote.complete().count(),
+        frames: received,
         matches: result.matches.len(),
         inliers: result.pose.inlier_count,
-        yaw_rad: libm_atan2(r[(1, 0)], r[(0, 0)]),
-        translation_m: [v.x, v.y, v.z],
         pose_bits,
         feature_hash,
     })
 }
 
-fn libm_atan2(y: f32, x: f32) -> f32 {
-    // The core's nalgebra is built on libm; f32::atan2 is not available without std.
-    nalgebra::RealField::atan2(y, x)
+/// The summary as `result …` lines, identical on the firmware and the host.
+pub fn write_summary(out: &mut impl Write, s: &Summary) -> core::fmt::Result {
+    writeln!(out, "result nodes {} remote {} frames {}", s.own_nodes, s.remote_nodes, s.frames)?;
+    writeln!(out, "result matches {} inliers {}", s.matches, s.inliers)?;
+    write!(out, "result pose_bits")?;
+    for bits in s.pose_bits {
+        write!(out, " {bits:08x}")?;
+    }
+    writeln!(out)?;
+    writeln!(out, "result feature_hash {:08x}", s.feature_hash)
 }

@@ -108,7 +108,7 @@ struct AnchorGeometry<const K: usize> {
 }
 
 impl<const K: usize> AnchorGeometry<K> {
-    fn new() -> Self {
+    const fn new() -> Self {
         Self {
             ends: [(0, 0); K],
             cos: [[0; PER_SCALAR]; K],
@@ -155,7 +155,7 @@ impl<const N: usize, const K: usize> Default for EncoderScratch<N, K> {
 
 impl<const N: usize, const K: usize> EncoderScratch<N, K> {
     /// Zeroed buffers.
-    pub fn new() -> Self {
+    pub const fn new() -> Self {
         Self {
             x0: [[0; X0]; N],
             neighbour_terms: [[[0; 3 * QKV]; 2]; N],

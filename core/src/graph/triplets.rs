@@ -53,8 +53,8 @@ impl<const N: usize, const K: usize> Default for Triplets<N, K> {
 
 impl<const N: usize, const K: usize> Triplets<N, K> {
     /// No triplets.
-    pub fn new() -> Self {
-        Self { per_node: core::array::from_fn(|_| heapless::Vec::new()), nodes: 0 }
+    pub const fn new() -> Self {
+        Self { per_node: [const { heapless::Vec::new() }; N], nodes: 0 }
     }
 
     /// Builds the triplets of `graph` over `edges`.

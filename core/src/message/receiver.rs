@@ -113,8 +113,17 @@ pub struct RemoteMap<const N: usize> {
 impl<const N: usize> RemoteMap<N> {
     /// An empty map that accepts features made by the weights tagged `weights`, from the first
     /// agent it hears (or only from `agent`).
-    pub fn new(weights: [u8; 3], agent: Option<u8>) -> Self {
+    pub const fn new(weights: [u8; 3], agent: Option<u8>) -> Self {
         Self { weights, agent, nodes: heapless::Vec::new(), full: [None; 3] }
+    }
+
+    /// Forgets every node and follows `agent` (or the first agent heard) with `weights`, in
+    /// place (a fresh map of 64 nodes is ≈ 10 KB: too much to build on a small stack).
+    pub fn reset(&mut self, weights: [u8; 3], agent: Option<u8>) {
+        self.weights = weights;
+        self.agent = agent;
+        self.nodes.clear();
+        self.full = [None; 3];
     }
 
     /// The agent followed (once heard).

@@ -1,0 +1,275 @@
+//! The host side of the firmware simulation.
+//!
+//! * `sgreg-firmware-sim` (no command) runs [`scenario`](crate::scenario) on the host and
+//!   prints its result lines — what the firmware must print, bit for bit.
+//! * `sgreg-firmware-sim report --board B` builds the firmware for board B, runs it in QEMU
+//!   under a timeout with `-icount shift=0`, and prints a JSON report: flash and static RAM
+//!   (from the ELF's sections), peak stack (painted stack), instructions per stage, the
+//!   transform, the matches, and whether the firmware's result equals the host's.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command as Process, ExitCode};
+
+use anyhow::{Context, Result, bail, ensure};
+use clap::{Parser, Subcommand, ValueEnum};
+use object::{Object, ObjectSection};
+use serde_json::json;
+use sgreg_core::coarse::CoarseWorkspace;
+use sgreg_core::message::RemoteMap;
+
+use crate::scenario::{MATCHES, NODES, Stage, run, write_summary};
+
+#[derive(Parser)]
+#[command(about = "sgreg-core as Cortex-M firmware under QEMU, and the same run on the host")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the host's result lines (the default): the run the firmware performs, on the host.
+    Host,
+    /// Build the firmware for a board, run it in QEMU (needs qemu-system-arm) and print a JSON
+    /// report: flash_bytes, static_ram_bytes, peak_stack_bytes, instructions per stage,
+    /// transform, matches and equals_host. Instructions are counted by SysTick under
+    /// `-icount shift=0`, calibrated by a loop of known length: instructions, not cycles.
+    Report {
+        /// The emulated board.
+        #[arg(long, value_enum, default_value_t = Board::Mps2An386)]
+        board: Board,
+        /// Also write the report to this file.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+        /// Seconds QEMU may run before it is stopped (a fault without a handler spins forever).
+        #[arg(long, default_value_t = 300)]
+        timeout: u64,
+    },
+}
+
+/// Boards QEMU emulates that the firmware has a memory layout for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Board {
+    /// Arm MPS2+ AN386: Cortex-M4F, 4 MiB code, 4 MiB RAM.
+    Mps2An386,
+    /// Netduino Plus 2 (STM32F405): Cortex-M4F, 1 MiB flash, 128 KiB RAM — a realistic board.
+    Netduinoplus2,
+}
+
+impl Board {
+    fn machine(self) -> &'static str {
+        match self {
+            Self::Mps2An386 => "mps2-an386",
+            Self::Netduinoplus2 => "netduinoplus2",
+        }
+    }
+
+    /// `(flash, RAM)` bytes of the board's memory layout.
+    fn memory(self) -> (u64, u64) {
+        match self {
+            Self::Mps2An386 => (4 << 20, 4 << 20),
+            Self::Netduinoplus2 => (1 << 20, 128 << 10),
+        }
+    }
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let outcome = match cli.command.unwrap_or(Command::Host) {
+        Command::Host => host_lines().map(|lines| print!("{lines}")),
+        Command::Report { board, json, timeout } => report(board, json.as_deref(), timeout),
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The result lines of the run on the host.
+fn host_lines() -> Result<String> {
+    let mut workspace = Box::new(CoarseWorkspace::<NODES, MATCHES>::new());
+    let mut remote = Box::new(RemoteMap::<NODES>::new([0; 3], None));
+    let summary = run(&mut workspace, &mut remote, |_| {}).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut lines = String::new();
+    write_summary(&mut lines, &summary)?;
+    Ok(lines)
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Builds the firmware image for `board`; its path.
+fn build_firmware(board: Board) -> Result<PathBuf> {
+    let root = workspace_root();
+    // A target directory per board: the outer cargo may hold the workspace's lock, and the
+    // two layouts must not overwrite each other.
+    let target_dir = root.join("target").join(format!("firmware-{}", board.machine()));
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut build = Process::new(cargo);
+    build
+        .current_dir(&root)
+        .args(["build", "--release", "-p", "sgreg-firmware-sim"])
+        .args(["--target", "thumbv7em-none-eabihf", "--target-dir"])
+        .arg(&target_dir);
+    if board == Board::Netduinoplus2 {
+        build.args(["--features", "netduinoplus2"]);
+    }
+    let status = build.status().context("running cargo build for the firmware")?;
+    ensure!(status.success(), "the firmware build for {} failed", board.machine());
+    Ok(target_dir.join("thumbv7em-none-eabihf/release/sgreg-firmware-sim"))
+}
+
+/// `(flash, static RAM)` bytes of a cortex-m-rt image: flash holds the vector table, code,
+/// read-only data and the initial values of .data; static RAM is .data, .bss and .uninit.
+fn image_sizes(elf: &[u8]) -> Result<(u64, u64)> {
+    let file = object::File::parse(elf).context("parsing the firmware ELF")?;
+    let size = |name: &str| file.section_by_name(name).map_or(0, |s| s.size());
+    let flash = size(".vector_table") + size(".text") + size(".rodata") + size(".data");
+    let ram = size(".data") + size(".bss") + size(".uninit");
+    ensure!(flash > 0, "the ELF has no .text: not a cortex-m-rt image");
+    Ok((flash, ram))
+}
+
+/// What the firmware printed.
+#[derive(Debug, Default)]
+struct FirmwareOutput {
+    /// `(ticks, instructions)` of the calibration loop.
+    calibration: (u64, u64),
+    stage_ticks: Vec<(String, u64)>,
+    stack: u64,
+    result_lines: String,
+}
+
+fn parse_output(text: &str) -> Result<FirmwareOutput> {
+    let mut out = FirmwareOutput::default();
+    for line in text.lines() {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let number = |i: usize| -> Result<u64> {
+            fields.get(i).context("missing field")?.parse().with_context(|| format!("in {line:?}"))
+        };
+        match fields.first() {
+            Some(&"calibration") => out.calibration = (number(1)?, number(2)?),
+            Some(&"stage") => {
+                let name = fields.get(1).context("stage without a name")?;
+                out.stage_ticks.push((name.to_string(), number(2)?));
+            }
+            Some(&"stack") => out.stack = number(1)?,
+            Some(&"result") => {
+                out.result_lines += line;
+                out.result_lines.push('\n');
+            }
+            Some(&"error:") => bail!("the firmware failed: {line}"),
+            _ => {}
+        }
+    }
+    ensure!(out.calibration.0 > 0, "the firmware printed no calibration:\n{text}");
+    Ok(out)
+}
+
+/// The 3×4 transform from the `result pose_bits` line.
+fn transform(result_lines: &str) -> Option<Vec<Vec<f32>>> {
+    let line = result_lines.lines().find(|l| l.starts_with("result pose_bits"))?;
+    let values: Vec<f32> = line
+        .split_whitespace()
+        .skip(2)
+        .map(|h| u32::from_str_radix(h, 16).map(f32::from_bits))
+        .collect::<Result<_, _>>()
+        .ok()?;
+    (values.len() == 12).then(|| values.chunks(4).map(<[f32]>::to_vec).collect())
+}
+
+fn field(result_lines: &str, key: &str) -> Option<u64> {
+    result_lines.lines().find_map(|l| {
+        let fields: Vec<&str> = l.split_whitespace().collect();
+        let at = fields.iter().position(|f| *f == key)?;
+        fields.get(at + 1)?.parse().ok()
+    })
+}
+
+fn report(board: Board, json_path: Option<&Path>, timeout: u64) -> Result<()> {
+    let image = build_firmware(board)?;
+    let elf = std::fs::read(&image).with_context(|| format!("reading {}", image.display()))?;
+    let (flash, static_ram) = image_sizes(&elf)?;
+    let mut qemu = Process::new("timeout");
+    qemu.arg(timeout.to_string()).args(["qemu-system-arm", "-machine", board.machine()]);
+    if board == Board::Mps2An386 {
+        qemu.args(["-cpu", "cortex-m4"]);
+    }
+    let output = qemu
+        .args(["-nographic", "-monitor", "none", "-serial", "none", "-icount", "shift=0"])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(&image)
+        .output()
+        .context("running qemu-system-arm (Debian package qemu-system-arm)")?;
+    let text = String::from_utf8_lossy(&output.stdout);
+    ensure!(output.status.success(), "QEMU exited with {}:\n{text}", output.status);
+    let fw = parse_output(&text)?;
+    for stage in Stage::ALL {
+        let reported = fw.stage_ticks.iter().any(|(name, _)| name == stage.name());
+        ensure!(reported, "the firmware did not report stage {}:\n{text}", stage.name());
+    }
+    let (cal_ticks, cal_instructions) = fw.calibration;
+    let instructions = |ticks: u64| {
+        ((u128::from(ticks) * u128::from(cal_instructions)) / u128::from(cal_ticks)) as u64
+    };
+    let mut per_stage = serde_json::Map::new();
+    let mut total = 0;
+    for (name, ticks) in &fw.stage_ticks {
+        per_stage.insert(name.clone(), instructions(*ticks).into());
+        total += instructions(*ticks);
+    }
+    per_stage.insert("total".into(), total.into());
+    let host = host_lines()?;
+    let (flash_size, ram_size) = board.memory();
+    let report = json!({
+        "board": board.machine(),
+        "flash_bytes": flash,
+        "flash_capacity_bytes": flash_size,
+        "static_ram_bytes": static_ram,
+        "peak_stack_bytes": fw.stack,
+        "ram_used_bytes": static_ram + fw.stack,
+        "ram_capacity_bytes": ram_size,
+        "node_capacity": NODES,
+        "nodes": field(&fw.result_lines, "nodes"),
+        "remote_nodes": field(&fw.result_lines, "remote"),
+        "frames": field(&fw.result_lines, "frames"),
+        "instructions": per_stage,
+        "instructions_per_tick": cal_instructions as f64 / cal_ticks as f64,
+        "transform": transform(&fw.result_lines),
+        "matches": field(&fw.result_lines, "matches"),
+        "inliers": field(&fw.result_lines, "inliers"),
+        "equals_host": fw.result_lines == host,
+    });
+    let text = serde_json::to_string_pretty(&report)?;
+    println!("{text}");
+    if let Some(path) = json_path {
+        std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn firmware_output_parses_and_bad_output_is_an_error() {
+        let text = "calibration 50000 2000002\nstage setup 10\nstage encode 2000\nstack 4096\n\
+                    result matches 3 inliers 2\nresult pose_bits 3f800000 00000000 00000000 \
+                    00000000 00000000 3f800000 00000000 00000000 00000000 00000000 3f800000 \
+                    40000000\n";
+        let out = parse_output(text).unwrap();
+        assert_eq!(out.calibration, (50000, 2000002));
+        assert_eq!(out.stage_ticks[1], ("encode".to_string(), 2000));
+        assert_eq!(out.stack, 4096);
+        assert_eq!(field(&out.result_lines, "inliers"), Some(2));
+        assert_eq!(transform(&out.result_lines).unwrap()[2][3], 2.0);
+        assert!(parse_output("stage setup x\n").is_err());
+        assert!(parse_output("error: weights\n").is_err());
+        assert!(parse_output("nothing\n").is_err());
+    }
+}
