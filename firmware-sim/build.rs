@@ -13,7 +13,7 @@ use sgreg_core::coarse::CoarseWorkspace;
 use sgreg_core::graph::{ClassNames, LabelClasses};
 use sgreg_core::message::profile::ESP_NOW_V1;
 use sgreg_core::message::{
-    CoarseSender, SenderConfig, graph_blob_max_len, weights_tag, write_graph_blob,
+    CoarseSender, PROFILES, SenderConfig, graph_blob_max_len, weights_tag, write_graph_blob,
 };
 use sgreg_core::sample::{office_reference, office_source, relabel};
 
@@ -57,16 +57,25 @@ fn write_inputs(out: &std::path::Path) {
     workspace.prepare(&reference, &reference, &classes).expect("reference graph");
     workspace.encode(&model).expect("reference encodes");
     let sent = &workspace.graphs()[0];
-    let mut sender =
-        CoarseSender::<NODES>::new(SenderConfig::new(REFERENCE_AGENT, weights_tag(&model)));
-    let mut frames = Vec::new();
-    let mut buf = vec![0u8; ESP_NOW_V1.mtu];
-    sender
-        .send(sent.nodes(), workspace.features()[0], ESP_NOW_V1, 0, None, &mut buf, |frame| {
-            // Length-prefixed, as a radio driver would hand them over one by one.
-            frames.extend_from_slice(&(frame.len() as u16).to_le_bytes());
-            frames.extend_from_slice(frame);
-        })
-        .expect("message fits");
-    fs::write(out.join("frames.bin"), frames).expect("OUT_DIR is writable");
+    // One full message per link profile (the firmware reads ESP-NOW v1; the link simulation
+    // any of them), each frame behind its little-endian u16 length, as a radio driver would
+    // hand them over one by one.
+    for profile in PROFILES {
+        let tag = weights_tag(&model);
+        let mut sender = CoarseSender::<NODES>::new(SenderConfig::new(REFERENCE_AGENT, tag));
+        let mut frames = Vec::new();
+        let mut buf = vec![0u8; profile.mtu];
+        sender
+            .send(sent.nodes(), workspace.features()[0], profile, 0, None, &mut buf, |frame| {
+                frames.extend_from_slice(&(frame.len() as u16).to_le_bytes());
+                frames.extend_from_slice(frame);
+            })
+            .expect("message fits");
+        let name = if profile == ESP_NOW_V1 {
+            "frames.bin".to_string()
+        } else {
+            format!("frames-{}.bin", profile.name)
+        };
+        fs::write(out.join(name), frames).expect("OUT_DIR is writable");
+    }
 }

@@ -142,6 +142,8 @@ mod firmware {
 }
 
 #[cfg(not(target_os = "none"))]
+mod link;
+#[cfg(not(target_os = "none"))]
 mod runner;
 
 #[cfg(not(target_os = "none"))]

@@ -45,6 +45,37 @@ enum Command {
         #[arg(long, default_value_t = 300)]
         timeout: u64,
     },
+    /// Send the reference agent's coarse message over a simulated radio link (MTU profile, bit
+    /// rate, i.i.d. or bursty loss, reordering), repeated at 1 Hz, and register with what
+    /// arrived after each message: bytes and airtime on air and the share of seeded trials that
+    /// register, per loss rate.
+    Link {
+        /// Link profile: esp-now-v1, mavlink-encapsulated, mavlink-tunnel, ieee-802.15.4,
+        /// esp-now-v2 or udp.
+        #[arg(long, default_value = "esp-now-v1")]
+        profile: String,
+        /// Bits per second on air.
+        #[arg(long, default_value_t = 1e6)]
+        bitrate: f64,
+        /// Frame loss rates to simulate, comma-separated, each in [0, 1].
+        #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.2,0.3,0.5")]
+        loss: Vec<f64>,
+        /// Mean length of a loss burst in frames (1: i.i.d. loss; more: Gilbert–Elliott).
+        #[arg(long, default_value_t = 1.0)]
+        burst: f64,
+        /// Probability that two adjacent frames arrive swapped.
+        #[arg(long, default_value_t = 0.1)]
+        reorder: f64,
+        /// Seeded trials per loss rate.
+        #[arg(long, default_value_t = 100)]
+        trials: usize,
+        /// Seed of the first trial.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Also write the results as JSON to this file.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
 }
 
 /// Boards QEMU emulates that the firmware has a memory layout for.
@@ -78,6 +109,17 @@ pub fn main() -> ExitCode {
     let outcome = match cli.command.unwrap_or(Command::Host) {
         Command::Host => host_lines().map(|lines| print!("{lines}")),
         Command::Report { board, json, timeout } => report(board, json.as_deref(), timeout),
+        Command::Link { profile, bitrate, loss, burst, reorder, trials, seed, json } => {
+            let config = crate::link::LinkConfig {
+                profile,
+                bitrate_bps: bitrate,
+                burst,
+                reorder,
+                trials,
+                seed,
+            };
+            link(&config, &loss, json.as_deref())
+        }
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
@@ -248,6 +290,20 @@ fn report(board: Board, json_path: Option<&Path>, timeout: u64) -> Result<()> {
     println!("{text}");
     if let Some(path) = json_path {
         std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn link(config: &crate::link::LinkConfig, losses: &[f64], json_path: Option<&Path>) -> Result<()> {
+    ensure!(losses.iter().all(|l| (0.0..=1.0).contains(l)), "--loss: every rate must be in [0, 1]");
+    ensure!(config.burst >= 1.0, "--burst: the mean burst length is at least 1 frame");
+    ensure!(config.bitrate_bps > 0.0, "--bitrate must be positive");
+    ensure!((0.0..=1.0).contains(&config.reorder), "--reorder must be in [0, 1]");
+    let results = crate::link::simulate(config, losses)?;
+    print!("{}", crate::link::render(config, &results));
+    if let Some(path) = json_path {
+        let text = serde_json::to_string_pretty(&crate::link::to_json(config, &results))?;
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

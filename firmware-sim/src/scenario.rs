@@ -102,7 +102,7 @@ impl core::fmt::Display for ScenarioError {
 }
 
 /// The length-prefixed frames of `container`.
-fn frames(container: &[u8]) -> impl Iterator<Item = Result<&[u8], ScenarioError>> {
+pub fn frames(container: &[u8]) -> impl Iterator<Item = Result<&[u8], ScenarioError>> {
     let mut rest = container;
     core::iter::from_fn(move || {
         if rest.is_empty() {
