@@ -6,7 +6,9 @@
 
 use nalgebra::Point3;
 
-use crate::encode::{EncodeError, EncoderScratch, Feature, NodeFeatures, encode, feature_scores};
+use crate::encode::{
+    EncodeError, EncoderScratch, Feature, NodeFeatures, encode_into, feature_scores,
+};
 use crate::graph::{EdgeError, Edges, GraphError, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{
     DescriptorScoreConfig, Descriptors, Match, MatrixError, NodeMatchConfig, ScoreMatrix,
@@ -166,7 +168,7 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         for (side, graph) in [src, reference].into_iter().enumerate() {
             self.graphs[side].clone_from(graph);
             self.graphs[side].drop_labels(&classes.ceiling);
-            self.edges[side] = Edges::build(&self.graphs[side], classes)?;
+            self.edges[side].rebuild(&self.graphs[side], classes)?;
             self.triplets[side].fill(&self.graphs[side], &self.edges[side]);
         }
         Ok(())
@@ -201,8 +203,8 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     /// Encodes both prepared graphs with the learned encoder (see [`Self::features`]).
     pub fn encode(&mut self, model: &sgreg_weights::Model<'_>) -> Result<(), CoarseError> {
         for side in 0..2 {
-            self.features[side] =
-                encode(&self.graphs[side], &self.triplets[side], model, &mut self.encoder)?;
+            let (graph, triplets) = (&self.graphs[side], &self.triplets[side]);
+            encode_into(graph, triplets, model, &mut self.encoder, &mut self.features[side])?;
         }
         Ok(())
     }
@@ -270,9 +272,10 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     ) -> Result<(), CoarseError> {
         self.graphs[0].clone_from(own);
         self.graphs[0].drop_labels(&classes.ceiling);
-        self.edges[0] = Edges::build(&self.graphs[0], classes)?;
+        self.edges[0].rebuild(&self.graphs[0], classes)?;
         self.triplets[0].fill(&self.graphs[0], &self.edges[0]);
-        self.features[0] = encode(&self.graphs[0], &self.triplets[0], model, &mut self.encoder)?;
+        let [own_features, _] = &mut self.features;
+        encode_into(&self.graphs[0], &self.triplets[0], model, &mut self.encoder, own_features)?;
         Ok(())
     }
 

@@ -27,6 +27,7 @@ mod firmware {
     use cortex_m_semihosting::{debug, hio};
     use panic_halt as _;
     use sgreg_core::coarse::CoarseWorkspace;
+    use sgreg_core::graph::SceneGraph;
     use sgreg_core::message::RemoteMap;
 
     use crate::scenario::{MATCHES, NODES, Stage, run, write_summary};
@@ -84,8 +85,9 @@ mod firmware {
         // mut`), so they count as static RAM and never sit on the stack.
         static mut WORKSPACE: CoarseWorkspace<NODES, MATCHES> = CoarseWorkspace::new();
         static mut REMOTE: RemoteMap<NODES> = RemoteMap::new([0; 3], None);
+        static mut OWN: SceneGraph<NODES> = SceneGraph::new();
 
-        let code = report(WORKSPACE, REMOTE);
+        let code = report(WORKSPACE, REMOTE, OWN);
         debug::exit(code);
         loop {
             cortex_m::asm::wfi();
@@ -95,6 +97,7 @@ mod firmware {
     fn report(
         workspace: &mut CoarseWorkspace<NODES, MATCHES>,
         remote: &mut RemoteMap<NODES>,
+        own: &mut SceneGraph<NODES>,
     ) -> debug::ExitStatus {
         let Ok(mut out) = hio::hstdout() else { return debug::EXIT_FAILURE };
         let Some(peripherals) = cortex_m::Peripherals::take() else {
@@ -117,7 +120,7 @@ mod firmware {
 
         let mut stage_ticks = [0u64; Stage::ALL.len()];
         let mut last = ticks();
-        let result = run(workspace, remote, |stage| {
+        let result = run(workspace, remote, own, |stage| {
             let now = ticks();
             if let Some(slot) = Stage::ALL.iter().position(|&s| s == stage) {
                 stage_ticks[slot] = now - last;

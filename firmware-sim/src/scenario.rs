@@ -9,9 +9,9 @@
 use core::fmt::Write;
 
 use sgreg_core::coarse::{CoarseConfig, CoarseError, CoarseWorkspace};
-use sgreg_core::graph::{ClassNames, LabelClasses};
+use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
 use sgreg_core::message::{
-    GraphBlobError, MessageError, RemoteMap, ReplayGuard, read_graph_blob, weights_tag,
+    GraphBlobError, MessageError, RemoteMap, ReplayGuard, read_graph_blob_into, weights_tag,
 };
 
 /// Node capacity on the device (graphs of up to 64 nodes).
@@ -123,14 +123,18 @@ pub fn frames(container: &[u8]) -> impl Iterator<Item = Result<&[u8], ScenarioEr
 }
 
 /// Runs the registration, calling `mark` at the end of each [`Stage`].
+///
+/// The large state — the workspace, the remote map and the own graph — is the caller's (on
+/// the firmware, statics in .bss), so the stack holds only what the stages need.
 pub fn run(
     workspace: &mut CoarseWorkspace<NODES, MATCHES>,
     remote: &mut RemoteMap<NODES>,
+    own: &mut SceneGraph<NODES>,
     mut mark: impl FnMut(Stage),
 ) -> Result<Summary, ScenarioError> {
     let model = sgreg_weights::shipped().map_err(ScenarioError::Weights)?;
     let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
-    let own = read_graph_blob::<NODES>(OWN_GRAPH).map_err(ScenarioError::Graph)?;
+    read_graph_blob_into(OWN_GRAPH, own).map_err(ScenarioError::Graph)?;
     let config = CoarseConfig::default();
     mark(Stage::Setup);
 
@@ -144,7 +148,7 @@ pub fn run(
     workspace.receive(remote.nodes()).map_err(ScenarioError::Coarse)?;
     mark(Stage::Receive);
 
-    workspace.encode_own(&own, &classes, &model).map_err(ScenarioError::Coarse)?;
+    workspace.encode_own(own, &classes, &model).map_err(ScenarioError::Coarse)?;
     mark(Stage::Encode);
     let matches = workspace.match_received(&config).map_err(ScenarioError::Coarse)?;
     mark(Stage::Match);

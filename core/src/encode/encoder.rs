@@ -185,6 +185,21 @@ pub fn encode<const N: usize, const K: usize>(
     model: &Model<'_>,
     scratch: &mut EncoderScratch<N, K>,
 ) -> Result<NodeFeatures<N>, EncodeError> {
+    let mut features = NodeFeatures::new();
+    encode_into(graph, triplets, model, scratch, &mut features)?;
+    Ok(features)
+}
+
+/// [`encode`] into `features` (cleared first; 8.4 KB for 64 nodes, so no copy on a small
+/// stack). On error `features` is empty.
+pub fn encode_into<const N: usize, const K: usize>(
+    graph: &SceneGraph<N>,
+    triplets: &Triplets<N, K>,
+    model: &Model<'_>,
+    scratch: &mut EncoderScratch<N, K>,
+    features: &mut NodeFeatures<N>,
+) -> Result<(), EncodeError> {
+    features.clear();
     check_dims(model)?;
     if triplets.node_count() != graph.len() {
         return Err(EncodeError::TripletsMismatch);
@@ -204,7 +219,6 @@ pub fn encode<const N: usize, const K: usize>(
     for i in 0..nodes.len() {
         attend(i, triplets, model, scratch)?;
     }
-    let mut features = NodeFeatures::new();
     for i in 0..nodes.len() {
         let (Some(x0), Some(message)) = (scratch.x0.get(i), scratch.message.get(i)) else {
             break;
@@ -212,7 +226,7 @@ pub fn encode<const N: usize, const K: usize>(
         // `features` holds at most N and the graph at most N nodes.
         let _ = features.push(project(x0, message, model));
     }
-    Ok(features)
+    Ok(())
 }
 
 /// x⁰ = label table row + X0BX · box MLP(extent).

@@ -68,8 +68,33 @@ impl<const E: usize> Edges<E> {
         graph: &SceneGraph<N>,
         classes: &LabelClasses,
     ) -> Result<Self, EdgeError> {
+        let mut edges = Self::new();
+        edges.rebuild(graph, classes)?;
+        Ok(edges)
+    }
+
+    /// [`build`](Self::build) in place (a 512-edge set is 4 KB: no copy on a small stack).
+    /// On error the edges are empty.
+    pub fn rebuild<const N: usize>(
+        &mut self,
+        graph: &SceneGraph<N>,
+        classes: &LabelClasses,
+    ) -> Result<(), EdgeError> {
         let nodes = graph.nodes();
-        let mut edges = heapless::Vec::new();
+        let edges = &mut self.edges;
+        edges.clear();
+        let outcome = Self::collect(nodes, classes, edges);
+        if outcome.is_err() {
+            edges.clear();
+        }
+        outcome
+    }
+
+    fn collect(
+        nodes: &[crate::graph::Node],
+        classes: &LabelClasses,
+        edges: &mut heapless::Vec<Edge, E>,
+    ) -> Result<(), EdgeError> {
         let mut push = |a: usize, b: usize| {
             let length = (nodes[a].center - nodes[b].center).norm();
             // Node indices fit u16: a graph holds at most u16::MAX + 1 addressable nodes.
@@ -108,7 +133,7 @@ impl<const E: usize> Edges<E> {
             }
         }
         edges.sort_unstable_by_key(|e: &Edge| (e.a, e.b));
-        Ok(Self { edges })
+        Ok(())
     }
 
     /// All edges, sorted by `(a, b)`.

@@ -86,6 +86,29 @@ pub fn write_graph_blob<'b, const N: usize>(
 
 /// Reads a blob into a validated graph of capacity `N`.
 pub fn read_graph_blob<const N: usize>(bytes: &[u8]) -> Result<SceneGraph<N>, GraphBlobError> {
+    let mut graph = SceneGraph::new();
+    read_graph_blob_into(bytes, &mut graph)?;
+    Ok(graph)
+}
+
+/// [`read_graph_blob`] into `graph`, in place (no copy of the graph on a small stack). On
+/// error `graph` is empty.
+pub fn read_graph_blob_into<const N: usize>(
+    bytes: &[u8],
+    graph: &mut SceneGraph<N>,
+) -> Result<(), GraphBlobError> {
+    *graph = SceneGraph::new();
+    let outcome = fill_graph(bytes, graph);
+    if outcome.is_err() {
+        *graph = SceneGraph::new();
+    }
+    outcome
+}
+
+fn fill_graph<const N: usize>(
+    bytes: &[u8],
+    graph: &mut SceneGraph<N>,
+) -> Result<(), GraphBlobError> {
     let ((version, count), mut rest) =
         postcard::take_from_bytes::<(u8, u16)>(bytes).map_err(|_| GraphBlobError::Malformed)?;
     if version != GRAPH_BLOB_VERSION {
@@ -94,7 +117,6 @@ pub fn read_graph_blob<const N: usize>(bytes: &[u8]) -> Result<SceneGraph<N>, Gr
     if usize::from(count) > N {
         return Err(GraphBlobError::Graph(GraphError::CapacityExceeded { capacity: N }));
     }
-    let mut nodes: heapless::Vec<Node, N> = heapless::Vec::new();
     for _ in 0..count {
         let (wire, after) =
             postcard::take_from_bytes::<NodeWire>(rest).map_err(|_| GraphBlobError::Malformed)?;
@@ -106,12 +128,11 @@ pub fn read_graph_blob<const N: usize>(bytes: &[u8]) -> Result<SceneGraph<N>, Gr
             nalgebra::Point3::new(cx, cy, cz),
             nalgebra::Vector3::new(ex, ey, ez),
         );
-        // At most `count` ≤ N pushes.
-        nodes.push(node).map_err(|_| GraphBlobError::Malformed)?;
+        graph.push(node).map_err(GraphBlobError::Graph)?;
         rest = after;
     }
     if !rest.is_empty() {
         return Err(GraphBlobError::TrailingBytes);
     }
-    SceneGraph::from_nodes(&nodes).map_err(GraphBlobError::Graph)
+    Ok(())
 }

@@ -31,7 +31,9 @@ pub mod wire;
 
 pub use auth::{MacKey, ReplayError, ReplayGuard};
 pub use frame::{DecodedRecord, Frame, FrameError, FrameWriter};
-pub use graph_blob::{GraphBlobError, graph_blob_max_len, read_graph_blob, write_graph_blob};
+pub use graph_blob::{
+    GraphBlobError, graph_blob_max_len, read_graph_blob, read_graph_blob_into, write_graph_blob,
+};
 pub use profile::{PROFILES, Profile};
 pub use receiver::{ApplyReport, MessageError, RemoteMap, RemoteNode};
 pub use sender::{CoarseSender, MessageSummary, SendError, SenderConfig};
