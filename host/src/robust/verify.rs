@@ -6,6 +6,8 @@
 //! similarity `σ² / (σ² + r²)` of both the point-to-point and the point-to-plane residual
 //! (σ = voxel size), averaged over source points. 1 is a perfect overlap, 0 no overlap.
 
+use std::collections::HashSet;
+
 use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{
     Matrix3, Matrix4, Matrix6, Point3, Rotation3, SymmetricEigen, Translation3, Vector3, Vector4,
@@ -24,6 +26,9 @@ pub const ICP_MAX_DISTANCE_M: f64 = 0.5;
 /// Neighbours used to estimate a normal.
 const NORMAL_NEIGHBOURS: usize = 10;
 
+/// Cell of the reach grid, metres: the largest pair distance ICP and verification use.
+const REACH_CELL_M: f64 = 0.5;
+
 /// A voxel-downsampled cloud (centroid per voxel), its normals and a kd-tree over it.
 pub struct Cloud {
     /// Voxel centroids, metres.
@@ -31,6 +36,14 @@ pub struct Cloud {
     /// Unit normal per point (PCA of its neighbours; +z when undetermined).
     pub normals: Vec<Vector3<f64>>,
     tree: KdTree<f64, 3>,
+    /// Cells of [`REACH_CELL_M`] holding a point or next to one: a query outside them has no
+    /// point within [`REACH_CELL_M`], so it skips the kd-tree (most of a large cloud, when the
+    /// other cloud is a few requested nodes).
+    reach: HashSet<[i64; 3]>,
+}
+
+fn reach_cell(p: &Point3<f64>) -> [i64; 3] {
+    [p.x, p.y, p.z].map(|v| (v / REACH_CELL_M).floor() as i64)
 }
 
 impl Cloud {
@@ -49,16 +62,30 @@ impl Cloud {
                 normal_of(near.iter().filter_map(|n| points.get(n.item as usize)))
             })
             .collect();
-        Self { points, normals, tree }
+        let mut reach = HashSet::new();
+        for p in &points {
+            let [x, y, z] = reach_cell(p);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        reach.insert([x + dx, y + dy, z + dz]);
+                    }
+                }
+            }
+        }
+        Self { points, normals, tree, reach }
     }
 
-    /// Index and squared distance of the point nearest to `p`.
-    fn nearest(&self, p: &Point3<f64>) -> Option<(usize, f64)> {
-        if self.points.is_empty() {
+    /// Index and squared distance of the point nearest to `p`, when it is within
+    /// `max_distance` (the reach grid answers "none" without a search for most far queries).
+    fn nearest_within(&self, p: &Point3<f64>, max_distance: f64) -> Option<(usize, f64)> {
+        if self.points.is_empty()
+            || (max_distance <= REACH_CELL_M && !self.reach.contains(&reach_cell(p)))
+        {
             return None;
         }
         let n = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
-        Some((n.item as usize, n.distance))
+        (n.distance <= max_distance * max_distance).then_some((n.item as usize, n.distance))
     }
 }
 
@@ -95,17 +122,14 @@ pub fn verification_score(
     if src.points.is_empty() {
         return 0.0;
     }
-    let (s2, max2) = (voxel * voxel, max_distance * max_distance);
+    let s2 = voxel * voxel;
     let similarity = |r2: f64| s2 / (s2 + r2);
     let total: f64 = src
         .points
         .iter()
         .filter_map(|p| {
             let q = t * p;
-            let (j, d2) = reference.nearest(&q)?;
-            if d2 > max2 {
-                return None;
-            }
+            let (j, d2) = reference.nearest_within(&q, max_distance)?;
             let plane = reference.normals[j].dot(&(q - reference.points[j]));
             Some(0.5 * (similarity(d2) + similarity(plane * plane)))
         })
@@ -124,16 +148,12 @@ pub fn icp(
     iterations: usize,
 ) -> Transform {
     let mut t: Transform64 = nalgebra::convert(*initial);
-    let max2 = max_distance * max_distance;
     for _ in 0..iterations {
         let (mut h6, mut b6) = (Matrix6::<f64>::zeros(), Vector6::<f64>::zeros());
         let mut pairs = 0;
         for p in &src.points {
             let q = t * p;
-            let Some((j, d2)) = reference.nearest(&q) else { continue };
-            if d2 > max2 {
-                continue;
-            }
+            let Some((j, _)) = reference.nearest_within(&q, max_distance) else { continue };
             let n = reference.normals[j];
             let r = n.dot(&(q - reference.points[j]));
             // d r / d(ω, v) for q' = (I + [ω]×) q + v.
