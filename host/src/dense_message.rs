@@ -76,15 +76,6 @@ pub struct NodePoints {
     pub points: Vec<Point3<f32>>,
 }
 
-impl NodePoints {
-    /// Node `id` of `scene` with `center` (the graph's, which is what the coarse message
-    /// sends), its points voxelised at [`DENSE_VOXEL_M`] as the dense message carries them.
-    pub fn of_scene(scene: &crate::scene::Scene, id: u16, center: Point3<f32>) -> Self {
-        let points: Vec<Point3<f32>> = scene.points_of(id).copied().collect();
-        Self { id, center, points: crate::voxel::voxel_downsample(&points, DENSE_VOXEL_M) }
-    }
-}
-
 fn from_cm(cm: &Bytes<6>) -> Point3<f32> {
     Point3::from(center_from_cm(cm))
 }

@@ -83,7 +83,7 @@ pub fn coarse_cost(
 pub fn scene_cost(scene: &Scene, learned: &LearnedModel) -> Result<SceneCost> {
     let (graph, per_profile) = coarse_cost(scene, learned)?;
     let nodes: Vec<NodePoints> =
-        graph.nodes().iter().map(|n| NodePoints::of_scene(scene, n.id, n.center)).collect();
+        graph.nodes().iter().map(|n| scene.dense_points(n.id, n.center)).collect();
     let dense = DenseMessage::encode(1, 0, &nodes, UDP.mtu)
         .with_context(|| format!("{}: dense message", scene.name))?;
     Ok(SceneCost {

@@ -53,6 +53,14 @@ pub enum ToGraphError {
 }
 
 impl Scene {
+    /// Node `id` with `center` (the graph's, which is what the coarse message sends) and its
+    /// points voxelised at 5 cm, as the dense message carries them.
+    pub fn dense_points(&self, id: u16, center: Point3<f32>) -> crate::dense_message::NodePoints {
+        let points: Vec<Point3<f32>> = self.points_of(id).copied().collect();
+        let points = crate::voxel::voxel_downsample(&points, crate::dense_message::DENSE_VOXEL_M);
+        crate::dense_message::NodePoints { id, center, points }
+    }
+
     /// Points of node `id`.
     pub fn points_of(&self, id: u16) -> impl Iterator<Item = &Point3<f32>> {
         self.points.iter().zip(&self.instances).filter(move |(_, i)| **i == id).map(|(p, _)| p)

@@ -58,7 +58,7 @@ pub fn request_points(
     let nodes: Vec<NodePoints> = ids
         .iter()
         .filter_map(|&id| reference.nodes.iter().find(|n| n.id == id))
-        .map(|n| NodePoints::of_scene(reference, n.id, n.center))
+        .map(|n| reference.dense_points(n.id, n.center))
         .collect();
     let request = 1;
     let message = DenseMessage::encode(REFERENCE_AGENT, request, &nodes, UDP.mtu)
