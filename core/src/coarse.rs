@@ -19,6 +19,7 @@ use crate::pose::{Correspondences, GncConfig, GncResult, PoseError, gnc_tls};
 
 /// Settings of every stage, defaults as published.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CoarseConfig {
     /// Dual softmax + mutual top-k.
     pub matching: NodeMatchConfig,
@@ -30,6 +31,7 @@ pub struct CoarseConfig {
 
 /// Why a coarse registration failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum CoarseError {
     /// A graph could not be copied into the workspace.
     Graph(GraphError),

@@ -104,6 +104,7 @@ pub fn office_source<const N: usize>() -> Result<SceneGraph<N>, GraphError> {
 
 /// Why a sample graph could not be relabelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum RelabelError {
     /// A sample label (index into [`OFFICE_LABELS`]) is not in the label table.
     UnknownLabel(u16),

@@ -24,6 +24,7 @@ pub const GEOMETRY: usize = TRIPLET_EMBEDDING;
 
 /// Why a graph could not be encoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum EncodeError {
     /// The weights were built for other dimensions than this core's.
     Dimensions,
@@ -54,6 +55,7 @@ impl core::error::Error for EncodeError {}
 
 /// One node's feature: `value_c · scale` is the projected feature `W x¹` (DESIGN §4).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Feature {
     /// int8 values.
     pub values: [i8; FEATURE],

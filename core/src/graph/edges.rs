@@ -14,6 +14,7 @@ pub const WALL_RADIUS_M: f32 = 0.1;
 
 /// An undirected edge between two node indices, `a < b`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Edge {
     /// Smaller node index.
     pub a: u16,
@@ -25,6 +26,7 @@ pub struct Edge {
 
 /// Why edges could not be built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum EdgeError {
     /// The graph has more edges than the capacity `E`.
     CapacityExceeded {

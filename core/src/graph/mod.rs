@@ -20,6 +20,7 @@ pub const DEFAULT_NODES: usize = 64;
 
 /// Why a scene graph could not be built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum GraphError {
     /// The node at `index` (in input order) is invalid.
     InvalidNode {

@@ -19,6 +19,7 @@ pub struct Node {
 
 /// What makes a node invalid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum NodeError {
     /// The center has a NaN or infinite coordinate.
     NonFiniteCenter,

@@ -15,6 +15,7 @@ pub const DEFAULT_TRIPLETS_PER_NODE: usize = 20;
 
 /// The yaw- and translation-invariant geometry of one triplet.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TripletGeometry {
     /// `|o_j − o_i|`, metres.
     pub d_ij: f32,
@@ -27,6 +28,7 @@ pub struct TripletGeometry {
 
 /// One triplet: an anchor and an anti-clockwise ordered pair of its neighbours (node indices).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Triplet {
     /// Anchor node index `i`.
     pub anchor: u16,

@@ -29,6 +29,7 @@ pub struct Descriptors<const N: usize> {
 
 /// How descriptor distances become scores.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct DescriptorScoreConfig {
     /// `S = −|d_i − d_j|² / temperature − label_penalty · [labels differ]`.
     pub temperature: f32,

@@ -14,6 +14,7 @@ pub use topk::{MAX_K, Match, TopKError, mutual_top_k};
 
 /// Node-matching settings (published: mutual top-3 with `A > 0.1`).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodeMatchConfig {
     /// k of the mutual top-k.
     pub k: usize,

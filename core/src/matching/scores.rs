@@ -2,6 +2,7 @@
 
 /// Why a matrix operation was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum MatrixError {
     /// Requested dimensions exceed the capacity `R × C`.
     TooLarge {

@@ -11,6 +11,7 @@ use crate::math::{exp, sum_exp_offset};
 
 /// Sinkhorn settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SinkhornConfig {
     /// Score of matching anything to the dustbin (learnable in the paper).
     pub dustbin_score: f32,

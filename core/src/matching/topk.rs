@@ -7,6 +7,7 @@ pub const MAX_K: usize = 16;
 
 /// One accepted correspondence between source row `src` and reference column `reference`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Match {
     /// Row index (source node or point).
     pub src: u16,
@@ -18,6 +19,7 @@ pub struct Match {
 
 /// Why matches could not be extracted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum TopKError {
     /// `k` is 0 or above [`MAX_K`].
     InvalidK {

@@ -42,6 +42,7 @@ impl MacKey {
 
 /// Why a timestamp was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ReplayError {
     /// Seen before, or older than every remembered timestamp of that sender.
     Replayed,

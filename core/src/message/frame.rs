@@ -20,6 +20,7 @@ const CRC16: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_IBM_3740);
 
 /// Why a frame was refused. No refused frame changes any state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum FrameError {
     /// Shorter than a header and a CRC.
     TooShort,
@@ -120,6 +121,7 @@ pub struct Frame<'a> {
 
 /// A node, or a part of one, as decoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct DecodedRecord {
     /// Id, center, scale.
     pub meta: NodeMeta,

@@ -32,6 +32,7 @@ pub const fn graph_blob_max_len(n: usize) -> usize {
 
 /// Why a blob could not be written or read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum GraphBlobError {
     /// The output buffer is too small.
     BufferTooSmall,

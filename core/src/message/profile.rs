@@ -10,6 +10,7 @@ use super::wire::{FrameHeader, NodePart, NodeRecord};
 
 /// A link: its name and the payload bytes one frame may carry.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Profile {
     /// Short name (used as a JSON key).
     pub name: &'static str,

@@ -9,6 +9,7 @@ use crate::encode::{FEATURE, Feature};
 
 /// Why a frame was not applied. A refused frame changes no state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum MessageError {
     /// Corrupt, malformed, unsigned where required, or forged.
     Frame(FrameError),
@@ -52,6 +53,7 @@ impl From<FrameError> for MessageError {
 
 /// A remote node as received.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct RemoteNode {
     /// Id in the sender's graph.
     pub id: u16,
@@ -78,6 +80,7 @@ impl RemoteNode {
 
 /// What one applied frame did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ApplyReport {
     /// Message sequence.
     pub sequence: u16,

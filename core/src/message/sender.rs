@@ -37,6 +37,7 @@ impl SenderConfig {
 
 /// Why a message could not be sent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum SendError {
     /// Nodes and features differ in number, or there are more nodes than the sender holds.
     Capacity,
@@ -63,6 +64,7 @@ impl core::error::Error for SendError {}
 
 /// What one message cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MessageSummary {
     /// Message sequence number.
     pub sequence: u16,

@@ -33,6 +33,7 @@ pub const CENTER_UNIT_M: f32 = 0.01;
 /// `N` raw bytes: serialised as exactly `N` bytes, no length prefix (serde's own arrays stop
 /// at 32 elements, and a postcard byte slice would add a varint length).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Bytes<const N: usize>(pub [u8; N]);
 
 impl<const N: usize> MaxSize for Bytes<N> {
@@ -73,6 +74,7 @@ impl<'de, const N: usize> Deserialize<'de> for Bytes<N> {
 
 /// Frame header, at the start of every frame. 10 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FrameHeader {
     /// [`FORMAT_VERSION`] `<< VERSION_SHIFT`, or-ed with the `FLAG_*` bits and the parts count.
     pub version_flags: u8,
@@ -138,6 +140,7 @@ impl FrameHeader {
 
 /// A node's center and feature scale as sent: centimetres and an f16.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodeMeta {
     /// Node id in the sender's graph.
     pub id: u16,
@@ -149,6 +152,7 @@ pub struct NodeMeta {
 
 /// Why a node cannot be put on the wire.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum RecordError {
     /// A center coordinate is not finite or beyond ±327 m.
     CenterOutOfRange,
@@ -210,6 +214,7 @@ pub fn center_from_cm(cm: &Bytes<6>) -> [f32; 3] {
 
 /// A whole node: id, center, scale and the 128 int8 feature values. 137–139 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodeRecord {
     /// Id, center, scale.
     pub meta: NodeMeta,
@@ -220,6 +225,7 @@ pub struct NodeRecord {
 /// One of `P` equal parts of a node's feature, for links too small for a whole node: each
 /// part carries the center too, so a lone part still places the node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodePart<const D: usize> {
     /// Id, center, scale.
     pub meta: NodeMeta,

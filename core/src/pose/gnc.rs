@@ -8,6 +8,7 @@ use super::{Correspondences, Model, PoseError, Residual, Transform};
 
 /// GNC-TLS settings (published defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct GncConfig {
     /// Largest residual of an inlier, `c̄`, metres (published: 0.5 m for node centers).
     pub noise_bound: f32,

@@ -21,6 +21,7 @@ pub const MIN_CORRESPONDENCES: usize = 3;
 
 /// Which transforms the solvers search over.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Model {
     /// Yaw about z plus a 3-D translation: roll and pitch are fixed by gravity (DESIGN §2).
     #[default]
@@ -91,6 +92,7 @@ impl<'a> Correspondences<'a> {
 
 /// Why no pose could be computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum PoseError {
     /// Source and reference lists (or their covariance or weight lists) differ in length.
     LengthMismatch {

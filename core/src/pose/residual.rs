@@ -10,6 +10,7 @@ pub const MAHALANOBIS_FLOOR_M: f32 = 0.05;
 
 /// Which distance GNC measures residuals with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Residual {
     /// `|q − (R p + t)|`, metres.
     #[default]
