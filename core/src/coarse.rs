@@ -167,12 +167,21 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         reference: &SceneGraph<N>,
         classes: &LabelClasses,
     ) -> Result<(), CoarseError> {
-        for (side, graph) in [src, reference].into_iter().enumerate() {
-            self.graphs[side].clone_from(graph);
-            self.graphs[side].drop_labels(&classes.ceiling);
-            self.edges[side].rebuild(&self.graphs[side], classes)?;
-            self.triplets[side].fill(&self.graphs[side], &self.edges[side]);
-        }
+        self.prepare_side(0, src, classes)?;
+        self.prepare_side(1, reference, classes)
+    }
+
+    /// Copies `graph` into `side` (ceilings dropped) and builds its edges and triplets.
+    fn prepare_side(
+        &mut self,
+        side: usize,
+        graph: &SceneGraph<N>,
+        classes: &LabelClasses,
+    ) -> Result<(), CoarseError> {
+        self.graphs[side].clone_from(graph);
+        self.graphs[side].drop_labels(&classes.ceiling);
+        self.edges[side].rebuild(&self.graphs[side], classes)?;
+        self.triplets[side].fill(&self.graphs[side], &self.edges[side]);
         Ok(())
     }
 
@@ -222,23 +231,29 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         matches: heapless::Vec<Match, M>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
-        let [src, reference] = [centers(&self.graphs[0]), centers(&self.graphs[1])];
-        self.solve_centers(matches, &src, &reference, config)
+        self.solve_centers(matches, false, config)
     }
 
-    /// GNC-TLS on matched centers, looked up by node index in `src_centers` / `ref_centers`.
+    /// GNC-TLS on matched centers: the source graph's, and the reference graph's or (with
+    /// `received`) the received remote nodes'.
     fn solve_centers(
         &mut self,
         matches: heapless::Vec<Match, M>,
-        src_centers: &[Point3<f32>],
-        ref_centers: &[Point3<f32>],
+        received: bool,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
         let count = matches.len();
+        let (src_nodes, ref_nodes) = (self.graphs[0].nodes(), self.graphs[1].nodes());
         for ((m, p), q) in matches.iter().zip(&mut self.src_centers).zip(&mut self.ref_centers) {
             // Match indices come from score rows/columns sized by these same node sets.
-            *p = src_centers.get(usize::from(m.src)).copied().unwrap_or(*p);
-            *q = ref_centers.get(usize::from(m.reference)).copied().unwrap_or(*q);
+            let (i, j) = (usize::from(m.src), usize::from(m.reference));
+            *p = src_nodes.get(i).map_or(*p, |n| n.center);
+            let reference = if received {
+                self.remote_centers.get(j).copied()
+            } else {
+                ref_nodes.get(j).map(|n| n.center)
+            };
+            *q = reference.unwrap_or(*q);
         }
         let pairs = Correspondences::new(&self.src_centers[..count], &self.ref_centers[..count]);
         let pose = gnc_tls(&pairs, &config.gnc, &mut self.weights, &mut self.inliers)?;
@@ -272,10 +287,7 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         classes: &LabelClasses,
         model: &sgreg_weights::Model<'_>,
     ) -> Result<(), CoarseError> {
-        self.graphs[0].clone_from(own);
-        self.graphs[0].drop_labels(&classes.ceiling);
-        self.edges[0].rebuild(&self.graphs[0], classes)?;
-        self.triplets[0].fill(&self.graphs[0], &self.edges[0]);
+        self.prepare_side(0, own, classes)?;
         let [own_features, _] = &mut self.features;
         encode_into(&self.graphs[0], &self.triplets[0], model, &mut self.encoder, own_features)?;
         Ok(())
@@ -317,9 +329,7 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         matches: heapless::Vec<Match, M>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
-        let src_centers = centers(&self.graphs[0]);
-        let ref_centers = self.remote_centers.clone();
-        self.solve_centers(matches, &src_centers, &ref_centers, config)
+        self.solve_centers(matches, true, config)
     }
 
     /// Edges of `[source, reference]` as prepared.
@@ -331,14 +341,4 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     pub fn triplets(&self) -> &[Triplets<N>; 2] {
         &self.triplets
     }
-}
-
-/// The node centers of `graph`, in node order.
-fn centers<const N: usize>(graph: &SceneGraph<N>) -> heapless::Vec<Point3<f32>, N> {
-    let mut out = heapless::Vec::new();
-    for node in graph.nodes() {
-        // A graph of capacity N holds at most N nodes.
-        let _ = out.push(node.center);
-    }
-    out
 }

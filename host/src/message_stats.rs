@@ -7,8 +7,12 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use serde_json::json;
+use sgreg_core::encode::Feature;
+use sgreg_core::graph::Node;
 use sgreg_core::message::profile::{ESP_NOW_V1, UDP};
-use sgreg_core::message::{CoarseSender, PROFILES, SenderConfig, weights_tag};
+use sgreg_core::message::{
+    CoarseSender, MessageSummary, PROFILES, Profile, SendError, SenderConfig, weights_tag,
+};
 
 use crate::dense_message::{DenseMessage, NodePoints};
 use crate::io::{PairSet, read_scene};
@@ -65,18 +69,27 @@ pub fn coarse_cost(
     workspace
         .encode(&learned.model)
         .map_err(|e| anyhow::anyhow!("{}: encoding: {e}", scene.name))?;
-    let features = workspace.features()[0];
+    let (nodes, features) = (workspace.graphs()[0].nodes(), workspace.features()[0]);
     let tag = weights_tag(&learned.model);
     let mut per_profile = Vec::new();
-    let mut buf = vec![0u8; UDP.mtu];
     for profile in PROFILES {
-        let mut sender = CoarseSender::<NODES>::new(SenderConfig::new(1, tag));
-        let summary = sender
-            .send(graph.nodes(), features, profile, 0, None, &mut buf, |_| {})
+        let summary = full_message(nodes, features, tag, profile)
             .map_err(|e| anyhow::anyhow!("{}: {}: {e}", scene.name, profile.name))?;
         per_profile.push((profile.name, summary.frames, summary.bytes));
     }
     Ok((graph, per_profile))
+}
+
+/// Frames and bytes of one full coarse message of `nodes` with their `features` on `profile`.
+pub fn full_message(
+    nodes: &[Node],
+    features: &[Feature],
+    tag: [u8; 3],
+    profile: Profile,
+) -> Result<MessageSummary, SendError> {
+    let mut sender = CoarseSender::<NODES>::new(SenderConfig::new(1, tag));
+    let mut buf = vec![0u8; profile.mtu];
+    sender.send(nodes, features, profile, 0, None, &mut buf, |_| {})
 }
 
 /// Measures one scene.

@@ -59,9 +59,25 @@ impl core::error::Error for GraphError {}
 ///
 /// Node *indices* (positions in [`SceneGraph::nodes`]) are what edges, triplets and matches
 /// refer to; node *ids* are the mapping system's names for them and travel on the wire.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct SceneGraph<const N: usize = DEFAULT_NODES> {
     nodes: heapless::Vec<Node, N>,
+}
+
+impl<const N: usize> Clone for SceneGraph<N> {
+    fn clone(&self) -> Self {
+        let mut graph = Self::new();
+        graph.clone_from(self);
+        graph
+    }
+
+    /// In place: the derived version builds a whole copy on the stack first (4 KB for 64
+    /// nodes), too much for a small stack.
+    fn clone_from(&mut self, source: &Self) {
+        self.nodes.clear();
+        // Same capacity: every node fits.
+        let _ = self.nodes.extend_from_slice(&source.nodes);
+    }
 }
 
 impl<const N: usize> Default for SceneGraph<N> {

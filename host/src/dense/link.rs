@@ -7,11 +7,9 @@ use std::collections::BTreeMap;
 
 use anyhow::{Context, Result, ensure};
 use nalgebra::Point3;
-use sgreg_core::message::profile::{ESP_NOW_V1, UDP};
+use sgreg_core::message::profile::UDP;
 
 use crate::dense_message::{DENSE_VOXEL_M, DenseMessage, DenseReceiver, NodePoints};
-use crate::learned::LearnedModel;
-use crate::message_stats::coarse_cost;
 use crate::scene::Scene;
 use crate::voxel::voxel_downsample;
 
@@ -46,11 +44,11 @@ impl LinkBytes {
 
 /// The reference nodes `requested` (ids, deduplicated) sent as a dense message over UDP-sized
 /// chunks and decoded again: the points the registering agent gets per node, with the bytes it
-/// cost.
+/// cost beside `coarse_bytes` (the reference's full coarse message).
 pub fn request_points(
     reference: &Scene,
     requested: &[u16],
-    learned: &LearnedModel,
+    coarse_bytes: usize,
 ) -> Result<(NodeClouds, LinkBytes)> {
     let mut ids = requested.to_vec();
     ids.sort_unstable();
@@ -68,10 +66,9 @@ pub fn request_points(
         receiver.apply(chunk).with_context(|| format!("{}: dense chunk", reference.name))?;
     }
     ensure!(receiver.is_complete(), "{}: dense message incomplete", reference.name);
-    let (_, coarse) = coarse_cost(reference, learned)?;
     let whole = voxel_downsample(&reference.points, DENSE_VOXEL_M).len();
     let bytes = LinkBytes {
-        coarse: coarse.iter().find(|p| p.0 == ESP_NOW_V1.name).map_or(0, |p| p.2),
+        coarse: coarse_bytes,
         dense: message.bytes(),
         dense_points: message.points,
         whole_cloud: whole * RAW_POINT_BYTES,

@@ -15,6 +15,7 @@ use sgreg_core::pose::{Model, Transform};
 
 use crate::dense_message::DENSE_VOXEL_M;
 use crate::learned::LearnedModel;
+use crate::message_stats::full_message;
 use crate::metrics::to_f64;
 use crate::pipeline::{Registration, Workspace, ms, register_learned};
 use crate::robust::thinning::{NMS_RADIUS_M, VOXEL_M, nms, voxel_top_k};
@@ -26,6 +27,7 @@ use crate::scene::Scene;
 use crate::voxel::voxel_downsample;
 use fpfh::{FPFH_DIM, FeatureCloud};
 use link::{LinkBytes, request_points};
+use sgreg_core::message::profile::ESP_NOW_V1;
 
 /// Points sampled per node (published K_p).
 pub const POINTS_PER_NODE: usize = 256;
@@ -39,7 +41,7 @@ pub const POINT_CONFIDENCE: f32 = 0.05;
 pub const FPFH_GAIN: f32 = 2.0;
 /// Sinkhorn iterations for point matching (the node-level default is 100).
 pub const POINT_SINKHORN_ITERATIONS: usize = 30;
-/// Per-voxel cap and global cap of the thinned point correspondences.
+/// Per-voxel cap of the thinned point correspondences.
 pub const PER_VOXEL: usize = 4;
 /// Global cap of the thinned correspondences.
 pub const MAX_CORRESPONDENCES: usize = 1500;
@@ -157,7 +159,12 @@ pub fn register_dense(
     let t_match = Instant::now();
     // The reference side as it arrives over the link: only the matched nodes' points.
     let requested: Vec<u16> = coarse.matches.iter().map(|m| m.ref_id).collect();
-    let (received, link) = request_points(reference, &requested, learned)?;
+    // The reference's coarse message, as the coarse stage encoded it.
+    let tag = sgreg_core::message::weights_tag(&learned.model);
+    let [_, ref_nodes] = workspace.graphs();
+    let message = full_message(ref_nodes.nodes(), workspace.features()[1], tag, ESP_NOW_V1)
+        .map_err(|e| anyhow::anyhow!("{}: coarse message: {e}", reference.name))?;
+    let (received, link) = request_points(reference, &requested, message.bytes)?;
     let remote: Vec<Point3<f32>> = received.values().flatten().copied().collect();
     let local = &src.points;
     // One 5 cm voxelisation per side: the point features' cloud and the fine ICP's.
