@@ -7,7 +7,9 @@ use common::config;
 use proptest::prelude::*;
 use sgreg_core::encode::quant::{multiply_by_quantized_multiplier, rounding_divide_by_pot};
 use sgreg_core::encode::sinusoid::{cos, sin};
-use sgreg_core::encode::{EncodeError, EncoderScratch, Feature, encode, feature_scores};
+use sgreg_core::encode::{
+    EncodeError, EncoderScratch, Feature, NEIGHBOUR_CACHE, encode, feature_scores,
+};
 use sgreg_core::graph::{ClassNames, Edges, LabelClasses, Node, SceneGraph, Triplets};
 use sgreg_core::matching::{NodeMatchConfig, ScoreMatrix, match_nodes};
 use sgreg_core::{Point3, Vector3};
@@ -75,6 +77,24 @@ fn features_do_not_depend_on_the_map_frame() {
 fn encoding_is_deterministic() {
     let graph = room(0.7, [1.0, 2.0, 0.0]);
     assert_eq!(features_of(&graph), features_of(&graph));
+}
+
+/// The neighbour terms are cached in fewer entries than this graph has node-side pairs (48), so
+/// they are evicted and recomputed; how often must never change a bit of the features.
+#[test]
+fn the_neighbour_cache_never_changes_the_features() {
+    let m = model();
+    let graph = room(0.3, [0.5, -1.0, 0.0]);
+    let edges: Edges = Edges::build(&graph, &classes(&m)).expect("edges");
+    let triplets = Triplets::<32>::build(&graph, &edges);
+    let mut scratch = Box::new(EncoderScratch::<32, 20>::new());
+    let full = encode(&graph, &triplets, &m, &mut scratch).expect("encodes");
+    assert!(graph.len() * 2 > NEIGHBOUR_CACHE);
+    for entries in [1, 2, 3, 5] {
+        scratch.limit_neighbour_cache(entries);
+        let limited = encode(&graph, &triplets, &m, &mut scratch).expect("encodes");
+        assert_eq!(limited, full, "{entries} cache entries");
+    }
 }
 
 #[test]

@@ -152,18 +152,22 @@ pub(crate) fn digest(payload: &[u8]) -> [u8; 32] {
 /// Little-endian readers over byte slices whose length the caller checked.
 pub(crate) mod le {
     /// `u32` at byte `at`, 0 when out of range.
+    #[inline]
     pub fn u32_at(bytes: &[u8], at: usize) -> u32 {
         bytes.get(at..at + 4).map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
     /// `i32` at byte `at`, 0 when out of range.
+    #[inline]
     pub fn i32_at(bytes: &[u8], at: usize) -> i32 {
         u32_at(bytes, at) as i32
     }
     /// `f32` at byte `at`, 0 when out of range.
+    #[inline]
     pub fn f32_at(bytes: &[u8], at: usize) -> f32 {
         f32::from_bits(u32_at(bytes, at))
     }
     /// `u16` at byte `at`, 0 when out of range.
+    #[inline]
     pub fn u16_at(bytes: &[u8], at: usize) -> u16 {
         bytes.get(at..at + 2).map_or(0, |b| u16::from_le_bytes([b[0], b[1]]))
     }

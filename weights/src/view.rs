@@ -190,46 +190,55 @@ impl<'a> Linear<'a> {
     }
 
     /// Output channels.
+    #[inline]
     pub fn outputs(&self) -> usize {
         self.outputs
     }
 
     /// Inputs per channel.
+    #[inline]
     pub fn inputs(&self) -> usize {
         self.inputs
     }
 
     /// Real value of one input unit.
+    #[inline]
     pub fn in_scale(&self) -> f32 {
         le::f32_at(self.body, 4)
     }
 
     /// Real value of one output unit of channel `c`.
+    #[inline]
     pub fn out_scale(&self, c: usize) -> f32 {
         le::f32_at(self.body, 8 + 4 * c)
     }
 
     /// Real value of one weight unit of channel `c`.
+    #[inline]
     pub fn weight_scale(&self, c: usize) -> f32 {
         le::f32_at(self.body, 8 + 4 * (self.outputs + c))
     }
 
     /// Bias of channel `c` at scale `in_scale · weight_scale[c]`.
+    #[inline]
     pub fn bias(&self, c: usize) -> i32 {
         le::i32_at(self.body, 8 + 4 * (2 * self.outputs + c))
     }
 
     /// Q31 requantization multiplier of channel `c`.
+    #[inline]
     pub fn multiplier(&self, c: usize) -> i32 {
         le::i32_at(self.body, 8 + 4 * (3 * self.outputs + c))
     }
 
     /// Requantization shift of channel `c` (positive: left).
+    #[inline]
     pub fn shift(&self, c: usize) -> i8 {
         self.body.get(8 + 16 * self.outputs + c).map_or(0, |&b| b as i8)
     }
 
     /// The weights of channel `c` (i8 stored as bytes; empty when `c` is out of range).
+    #[inline]
     pub fn row(&self, c: usize) -> &'a [u8] {
         let start = (8 + 17 * self.outputs).next_multiple_of(4) + c * self.inputs;
         self.body.get(start..start + self.inputs).unwrap_or(&[])
@@ -271,6 +280,7 @@ impl<'a> LabelTable<'a> {
     }
 
     /// The row of label `id` (i8 stored as bytes), or `None` for an unknown id.
+    #[inline]
     pub fn row(&self, id: u16) -> Option<&'a [u8]> {
         let start = usize::from(id).checked_mul(self.width)?;
         (usize::from(id) < self.count).then(|| self.values.get(start..start + self.width))?

@@ -78,18 +78,132 @@ pub fn check_dims(model: &Model<'_>) -> Result<(), EncodeError> {
     if ok { Ok(()) } else { Err(EncodeError::Dimensions) }
 }
 
+/// Neighbour terms kept between anchors: a node's `TRIJ·x⁰ + bias` or `TRIK·x⁰` is needed by
+/// every anchor it neighbours, and recomputing one costs 192 × 64 multiply-adds, but keeping
+/// them for all nodes costs 1.5 KB per node. A small least-recently-used cache keeps the
+/// memory fixed; the values are exact integers, so hits and misses give the same bits.
+pub const NEIGHBOUR_CACHE: usize = 8;
+
 /// Buffers of one encoding of a graph of up to `N` nodes with up to `K` triplets per node
-/// (≈ 1.7 KB per node plus 0.2 KB per triplet slot; put it in a `static` on firmware).
+/// (64 B per node plus ≈ 0.9 KB per triplet slot and 6 KB of neighbour terms; put it in a
+/// `static` on firmware).
 #[derive(Debug, Clone)]
 pub struct EncoderScratch<const N: usize, const K: usize> {
     x0: [[i8; X0]; N],
-    /// Per node: `TRIJ·x⁰ + bias` (first) and `TRIK·x⁰` (second), at the x⁰ accumulator scale.
-    neighbour_terms: [[[i32; 3 * QKV]; 2]; N],
-    message: [[i16; QKV]; N],
-    /// q ‖ k ‖ v of each triplet of the current anchor, f32 (from the int32 accumulators).
-    qkv: [[f32; 3 * QKV]; K],
+    neighbours: NeighbourCache,
+    /// q ‖ k ‖ v of each triplet of the current anchor: int32 accumulators while they are
+    /// summed, then the bits of their f32 values (one buffer for both, no second copy).
+    qkv: [[u32; 3 * QKV]; K],
     geometry: AnchorGeometry<K>,
     attention: [f32; K],
+}
+
+/// Which projection of a neighbour's x⁰ a term holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    /// `TRIJ·x⁰ + bias`: the node as a triplet's first neighbour `j`.
+    First,
+    /// `TRIK·x⁰`: the node as a triplet's second neighbour `k`.
+    Second,
+}
+
+/// [`NEIGHBOUR_CACHE`] neighbour terms with the tick each was last used (0: empty).
+#[derive(Debug, Clone)]
+struct NeighbourCache {
+    /// Entries in use, 1..=NEIGHBOUR_CACHE.
+    entries: usize,
+    keys: [(usize, Side); NEIGHBOUR_CACHE],
+    used: [u32; NEIGHBOUR_CACHE],
+    terms: [[i32; 3 * QKV]; NEIGHBOUR_CACHE],
+    tick: u32,
+}
+
+impl NeighbourCache {
+    const fn new() -> Self {
+        Self {
+            entries: NEIGHBOUR_CACHE,
+            keys: [(0, Side::First); NEIGHBOUR_CACHE],
+            used: [0; NEIGHBOUR_CACHE],
+            terms: [[0; 3 * QKV]; NEIGHBOUR_CACHE],
+            tick: 0,
+        }
+    }
+
+    fn clear(&mut self) {
+        self.used = [0; NEIGHBOUR_CACHE];
+        self.tick = 0;
+    }
+
+    /// Starts a new anchor: entries fetched from now on are marked as used by it.
+    fn begin_anchor(&mut self) {
+        self.tick = self.tick.wrapping_add(1).max(1);
+    }
+
+    /// The terms of `node` on `side`, computed from its x⁰ when not cached. A miss replaces
+    /// the entry whose next use is furthest ahead (Belady's rule: the anchors to come are
+    /// known), the first such entry on ties: deterministic.
+    fn get<const N: usize, const K: usize>(
+        &mut self,
+        node: usize,
+        side: Side,
+        x0: &[i8; X0],
+        model: &Model<'_>,
+        anchor: usize,
+        triplets: &Triplets<N, K>,
+    ) -> &[i32; 3 * QKV] {
+        let hit = (0..self.entries).find(|&e| self.used[e] != 0 && self.keys[e] == (node, side));
+        let entry = match hit {
+            Some(entry) => entry,
+            None => {
+                let uses = |a: usize, key: (usize, Side)| {
+                    triplets.of(a).iter().any(|t| {
+                        let end = if key.1 == Side::First { t.j } else { t.k };
+                        usize::from(end) == key.0
+                    })
+                };
+                let tick = self.tick;
+                let next_use = |key: (usize, Side), used: u32| -> usize {
+                    if used == 0 {
+                        usize::MAX
+                    } else if used != tick && uses(anchor, key) {
+                        // Still to come for this anchor.
+                        0
+                    } else {
+                        (anchor + 1..triplets.node_count())
+                            .find(|&a| uses(a, key))
+                            .unwrap_or(usize::MAX - 1)
+                    }
+                };
+                let mut entry = 0;
+                let mut furthest = 0;
+                for e in 0..self.entries {
+                    let next = next_use(self.keys[e], self.used[e]);
+                    if next > furthest {
+                        (entry, furthest) = (e, next);
+                    }
+                }
+                self.keys[entry] = (node, side);
+                let terms = &mut self.terms[entry];
+                match side {
+                    Side::First => {
+                        let layer = model.layer(LayerId::TriJ);
+                        for (c, t) in terms.iter_mut().enumerate() {
+                            *t = layer.bias(c).wrapping_add(dot_i8(layer.row(c), x0));
+                        }
+                    }
+                    Side::Second => {
+                        let layer = model.layer(LayerId::TriK);
+                        for (c, t) in terms.iter_mut().enumerate() {
+                            *t = dot_i8(layer.row(c), x0);
+                        }
+                    }
+                }
+                entry
+            }
+        };
+        self.used[entry] = self.tick;
+        &self.terms[entry]
+    }
 }
 
 /// The quantized geometric inputs of the current anchor's triplets.
@@ -160,12 +274,18 @@ impl<const N: usize, const K: usize> EncoderScratch<N, K> {
     pub const fn new() -> Self {
         Self {
             x0: [[0; X0]; N],
-            neighbour_terms: [[[0; 3 * QKV]; 2]; N],
-            message: [[0; QKV]; N],
-            qkv: [[0.0; 3 * QKV]; K],
+            neighbours: NeighbourCache::new(),
+            qkv: [[0; 3 * QKV]; K],
             geometry: AnchorGeometry::new(),
             attention: [0.0; K],
         }
+    }
+
+    /// Uses only `entries` (clamped to 1..=[`NEIGHBOUR_CACHE`]) of the neighbour-term cache:
+    /// fewer entries mean more recomputation, never other results (the tests use it to show
+    /// exactly that).
+    pub fn limit_neighbour_cache(&mut self, entries: usize) {
+        self.neighbours.entries = entries.clamp(1, NEIGHBOUR_CACHE);
     }
 }
 
@@ -210,23 +330,12 @@ pub fn encode_into<const N: usize, const K: usize>(
     for (node, x0) in nodes.iter().zip(scratch.x0.iter_mut()) {
         initial_feature(node, model, x0)?;
     }
-    let (tri_j, tri_k) = (model.layer(LayerId::TriJ), model.layer(LayerId::TriK));
-    for (x0, terms) in scratch.x0.iter().zip(scratch.neighbour_terms.iter_mut()).take(nodes.len()) {
-        let [from_j, from_k] = terms;
-        for (c, (j, k)) in from_j.iter_mut().zip(from_k.iter_mut()).enumerate() {
-            *j = tri_j.bias(c).wrapping_add(dot_i8(tri_j.row(c), x0));
-            *k = dot_i8(tri_k.row(c), x0);
-        }
-    }
+    scratch.neighbours.clear();
     for i in 0..nodes.len() {
-        attend(i, triplets, model, scratch)?;
-    }
-    for i in 0..nodes.len() {
-        let (Some(x0), Some(message)) = (scratch.x0.get(i), scratch.message.get(i)) else {
-            break;
-        };
+        let message = attend(i, triplets, model, scratch)?;
+        let Some(x0) = scratch.x0.get(i) else { break };
         // `features` holds at most N and the graph at most N nodes.
-        let _ = features.push(project(x0, message, model));
+        let _ = features.push(project(x0, &message, model));
     }
     Ok(())
 }
@@ -262,7 +371,7 @@ fn attend<const N: usize, const K: usize>(
     triplets: &Triplets<N, K>,
     model: &Model<'_>,
     scratch: &mut EncoderScratch<N, K>,
-) -> Result<(), EncodeError> {
+) -> Result<[i16; QKV], EncodeError> {
     let tri_g = model.layer(LayerId::TriG);
     let shift_g = u32::from(model.dims.shift_g);
     let g_unit = model.dims.x0_scale / (1u32 << shift_g) as f32;
@@ -286,13 +395,11 @@ fn attend<const N: usize, const K: usize>(
         geometry.slot_k[at] =
             slot_of(k, t.geometry.d_ik, g_unit, &mut geometry.second, &mut distinct_k);
     }
-    let tri_j = model.layer(LayerId::TriJ);
+    // Pass 1, channel by channel: the geometric term of every triplet.
     let mut from_first = [0i32; K];
     let mut from_second = [0i32; K];
     for c in 0..3 * QKV {
         let row = tri_g.row(c);
-        // Real value of one accumulator unit: the three blocks share the channel's scale.
-        let unit = model.dims.x0_scale * tri_j.weight_scale(c);
         let (row_cos, rest) = row.split_at(PER_SCALAR.min(row.len()));
         let (row_ij, row_ik) = rest.split_at(PER_SCALAR.min(rest.len()));
         for (out, (_, g)) in from_first.iter_mut().zip(&geometry.first).take(distinct_j) {
@@ -305,20 +412,45 @@ fn attend<const N: usize, const K: usize>(
             let raw = dot_i16(row_cos, &geometry.cos[at])
                 .wrapping_add(from_first.get(geometry.slot_j[at]).copied().unwrap_or(0))
                 .wrapping_add(from_second.get(geometry.slot_k[at]).copied().unwrap_or(0));
-            let geometric = rounding_divide_by_pot(raw, shift_g);
-            let (j, k) = geometry.ends[at];
-            let from_j = scratch.neighbour_terms.get(j).map_or(0, |t| t[0][c]);
-            let from_k = scratch.neighbour_terms.get(k).map_or(0, |t| t[1][c]);
-            let acc = from_j.wrapping_add(from_k).wrapping_add(geometric);
             if let Some(slot) = scratch.qkv.get_mut(at) {
-                slot[c] = acc as f32 * unit;
+                slot[c] = rounding_divide_by_pot(raw, shift_g) as u32;
             }
         }
     }
-    let message = scratch.message.get_mut(i).ok_or(EncodeError::TripletsMismatch)?;
-    *message = [0; QKV];
+    scratch.neighbours.begin_anchor();
+    // Pass 2, neighbour by neighbour: add its x⁰ terms to the triplets it belongs to (wrapping
+    // integer sums, so the order does not matter).
+    let slots = [(Side::First, distinct_j), (Side::Second, distinct_k)];
+    for (side, distinct) in slots {
+        let (nodes, of_triplet) = match side {
+            Side::First => (&geometry.first, &geometry.slot_j),
+            Side::Second => (&geometry.second, &geometry.slot_k),
+        };
+        for (slot, &(node, _)) in nodes.iter().enumerate().take(distinct) {
+            let Some(x0) = scratch.x0.get(node) else {
+                return Err(EncodeError::TripletsMismatch);
+            };
+            let terms = scratch.neighbours.get(node, side, x0, model, i, triplets);
+            for (acc, _) in
+                scratch.qkv.iter_mut().zip(of_triplet).take(count).filter(|(_, s)| **s == slot)
+            {
+                for (a, t) in acc.iter_mut().zip(terms) {
+                    *a = (*a as i32).wrapping_add(*t) as u32;
+                }
+            }
+        }
+    }
+    // The accumulators as f32 at their channel's scale (the three blocks share it).
+    let tri_j = model.layer(LayerId::TriJ);
+    for slot in scratch.qkv.iter_mut().take(count) {
+        for (c, value) in slot.iter_mut().enumerate() {
+            let unit = model.dims.x0_scale * tri_j.weight_scale(c);
+            *value = ((*value as i32) as f32 * unit).to_bits();
+        }
+    }
+    let mut message = [0i16; QKV];
     if count == 0 {
-        return Ok(());
+        return Ok(message);
     }
     let inv_sqrt_d = 1.0 / libm::sqrtf(QKV as f32);
     // Column means of the row-softmax attention: m = Σ_t' w_t' v_t'.
@@ -328,7 +460,7 @@ fn attend<const N: usize, const K: usize>(
     for query in qkv {
         let mut logits = [0.0f32; K];
         for (l, key) in logits.iter_mut().zip(qkv) {
-            *l = dot_f32(&query[..QKV], &key[QKV..2 * QKV]) * inv_sqrt_d;
+            *l = dot_f32_bits(&query[..QKV], &key[QKV..2 * QKV]) * inv_sqrt_d;
         }
         let logits = &mut logits[..count];
         let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
@@ -346,29 +478,29 @@ fn attend<const N: usize, const K: usize>(
     for (c, m) in message.iter_mut().enumerate() {
         let mut sum = 0.0f32;
         for (w, slot) in weights.iter().zip(qkv) {
-            sum += w * slot[2 * QKV + c];
+            sum += w * f32::from_bits(slot[2 * QKV + c]);
         }
         *m = round_i16(sum * inv_count / m_unit);
     }
-    Ok(())
+    Ok(message)
 }
 
-/// `Σ a_i · b_i` of two f32 vectors in 8 fixed partial sums (vectorises, same bits on every
+/// `Σ a_i · b_i` of two f32 vectors (as bits) in 8 fixed partial sums (vectorises, same bits on every
 /// platform: the summation order does not depend on the target).
 #[inline]
-fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
+fn dot_f32_bits(a: &[u32], b: &[u32]) -> f32 {
     let mut lanes = [0.0f32; 8];
     let (a_chunks, a_rest) = a.as_chunks::<8>();
     let (b_chunks, b_rest) = b.as_chunks::<8>();
     for (x, y) in a_chunks.iter().zip(b_chunks) {
         for k in 0..8 {
-            lanes[k] += x[k] * y[k];
+            lanes[k] += f32::from_bits(x[k]) * f32::from_bits(y[k]);
         }
     }
     let mut sum = ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3]))
         + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]));
     for (x, y) in a_rest.iter().zip(b_rest) {
-        sum += x * y;
+        sum += f32::from_bits(*x) * f32::from_bits(*y);
     }
     sum
 }

@@ -21,6 +21,6 @@ pub mod quant;
 pub mod sinusoid;
 
 pub use encoder::{
-    BOX_DIM, BOX_HIDDEN, EncodeError, EncoderScratch, FEATURE, Feature, GEOMETRY, NodeFeatures,
-    QKV, X0, check_dims, encode, encode_into, feature_scores,
+    BOX_DIM, BOX_HIDDEN, EncodeError, EncoderScratch, FEATURE, Feature, GEOMETRY, NEIGHBOUR_CACHE,
+    NodeFeatures, QKV, X0, check_dims, encode, encode_into, feature_scores,
 };

@@ -81,14 +81,72 @@ pub fn dot_i16(weights: &[u8], inputs: &[i16]) -> i32 {
     dot_lanes(weights, inputs)
 }
 
+/// `round(x)` (ties away from zero) saturated to `[lo, hi]`, NaN → 0: the same integer as
+/// `libm::roundf(x)` saturated, without its bit manipulation (≈ 40 instructions a call on a
+/// Cortex-M4). Clamping first keeps `|c| < 2²⁴`, where `c − trunc(c)` is exact.
+#[inline]
+fn round_clamped(x: f32, lo: i32, hi: i32) -> i32 {
+    let c = x.clamp(lo as f32, hi as f32);
+    let truncated = c as i32;
+    let fraction = c - truncated as f32;
+    truncated + i32::from(fraction >= 0.5) - i32::from(fraction <= -0.5)
+}
+
 /// `round(x)` to the nearest integer, ties away from zero, saturated to i16 (NaN → 0).
 #[inline]
 pub fn round_i16(x: f32) -> i16 {
-    libm::roundf(x) as i16
+    round_clamped(x, i32::from(i16::MIN), i32::from(i16::MAX)) as i16
 }
 
 /// `round(x)` saturated to i8 (NaN → 0).
 #[inline]
 pub fn round_i8(x: f32) -> i8 {
-    libm::roundf(x) as i8
+    round_clamped(x, i32::from(i8::MIN), i32::from(i8::MAX)) as i8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference: libm's `roundf`, saturated by `as`.
+    fn reference(x: f32) -> (i16, i8) {
+        (libm::roundf(x) as i16, libm::roundf(x) as i8)
+    }
+
+    #[test]
+    fn rounding_equals_roundf_on_edges_and_a_sweep() {
+        let edges = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            0.499_999_97,
+            -0.499_999_97,
+            126.5,
+            127.5,
+            -128.5,
+            -127.5,
+            32_766.5,
+            32_767.5,
+            -32_768.5,
+            1e9,
+            -1e9,
+            8_388_607.5,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MAX,
+            f32::MIN,
+            f32::MIN_POSITIVE,
+        ];
+        // Every f32 bit pattern with a stride coprime to 2³²: 4.3 M values of all exponents
+        // (all 2³² patterns agree too: 35 s in release, run by hand).
+        let sweep = (0..u32::MAX / 997).map(|i| f32::from_bits(i.wrapping_mul(997)));
+        for x in edges.into_iter().chain(sweep) {
+            assert_eq!((round_i16(x), round_i8(x)), reference(x), "x = {x:e} ({:#x})", x.to_bits());
+        }
+    }
 }
