@@ -112,7 +112,8 @@ fn triplets_keep_the_k_shortest_pairs_anticlockwise() {
     let triplets = Triplets::<16, 5>::build(&graph, &edges);
     let anchor = triplets.of(0);
     assert_eq!(anchor.len(), 5, "28 candidate pairs, K = 5 kept");
-    let costs: Vec<f32> = anchor.iter().map(|t| t.geometry.d_ij + t.geometry.d_ik).collect();
+    let shape = |t: &sgreg_core::graph::Triplet| t.geometry(&graph, 0).expect("nodes of graph");
+    let costs: Vec<f32> = anchor.iter().map(|t| shape(t).d_ij + shape(t).d_ik).collect();
     assert!(costs.windows(2).all(|w| w[0] <= w[1]));
     assert!((costs[0] - 2.1).abs() < 1e-5, "nodes 1 and 2 are the closest pair");
     for t in anchor {
@@ -144,9 +145,10 @@ proptest! {
             prop_assert_eq!(x.len(), y.len());
             for (p, q) in x.iter().zip(y) {
                 prop_assert_eq!((p.j, p.k), (q.j, q.k));
-                prop_assert!((p.geometry.d_ij - q.geometry.d_ij).abs() < 1e-4);
-                prop_assert!((p.geometry.d_ik - q.geometry.d_ik).abs() < 1e-4);
-                prop_assert!((p.geometry.cos_xy - q.geometry.cos_xy).abs() < 1e-3);
+                let (p, q) = (p.geometry(&a, i).unwrap(), q.geometry(&b, i).unwrap());
+                prop_assert!((p.d_ij - q.d_ij).abs() < 1e-4);
+                prop_assert!((p.d_ik - q.d_ik).abs() < 1e-4);
+                prop_assert!((p.cos_xy - q.cos_xy).abs() < 1e-3);
             }
         }
     }

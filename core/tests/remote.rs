@@ -2,7 +2,7 @@
 //! board receives from its mapping module.
 
 use proptest::prelude::*;
-use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
+use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace, RemoteWorkspace};
 use sgreg_core::graph::{ClassNames, GraphError, LabelClasses, SceneGraph};
 use sgreg_core::message::profile::ESP_NOW_V1;
 use sgreg_core::message::{
@@ -81,13 +81,13 @@ fn registering_against_the_received_message_agrees_with_encoding_both_graphs() {
     for frame in &frames {
         map.apply(frame, None, &mut guard).unwrap();
     }
-    let mut workspace = Box::new(CoarseWorkspace::<N, { 3 * N }>::new());
-    let received = workspace.register_remote(&src, map.nodes(), &classes, &model, &config).unwrap();
+    let mut workspace = Box::new(RemoteWorkspace::<N, { 3 * N }>::new());
+    let received = workspace.register(&src, map.nodes(), &classes, &model, &config).unwrap();
 
     // Same node matches by id (the scale crosses the link as f16, so scores differ in the last
     // bits) and the same pose to within a millimetre and a hundredth of a degree.
     let remote_ids: Vec<u16> = map.complete().map(|n| n.id).collect();
-    let own = workspace.graphs()[0].nodes();
+    let own = workspace.own().graph().nodes();
     assert_eq!(own, local.graphs()[0].nodes());
     let ids = |matches: &[sgreg_core::matching::Match], ref_ids: &dyn Fn(usize) -> u16| {
         let mut v: Vec<(u16, u16)> = matches

@@ -13,7 +13,7 @@ use anyhow::{Result, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
-use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
+use sgreg_core::coarse::{CoarseConfig, RemoteWorkspace};
 use sgreg_core::graph::{ClassNames, LabelClasses};
 use sgreg_core::message::{RemoteMap, ReplayGuard, read_graph_blob, weights_tag};
 use sgreg_core::sample::office_t_ref_src;
@@ -123,7 +123,7 @@ pub fn simulate(config: &LinkConfig, losses: &[f64]) -> Result<Vec<LossResult>> 
     let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
     let own = read_graph_blob::<NODES>(OWN_GRAPH).map_err(|e| anyhow::anyhow!("{e}"))?;
     let truth = office_t_ref_src();
-    let mut workspace = Box::new(CoarseWorkspace::<NODES, MATCHES>::new());
+    let mut workspace = Box::new(RemoteWorkspace::<NODES, MATCHES>::new());
     let mut remote = Box::new(RemoteMap::<NODES>::new(weights_tag(&model), None));
     // Nodes in the full message (every frame delivered once).
     let mut guard = ReplayGuard::<4>::new();
@@ -154,7 +154,7 @@ pub fn simulate(config: &LinkConfig, losses: &[f64]) -> Result<Vec<LossResult>> 
                 received[m] += remote.complete().count() as f64 / sent_nodes as f64;
                 let config = CoarseConfig::default();
                 let ok = workspace
-                    .register_remote(&own, remote.nodes(), &classes, &model, &config)
+                    .register(&own, remote.nodes(), &classes, &model, &config)
                     .is_ok_and(|r| {
                         let t = r.pose.transform;
                         let dt = (t.translation.vector - truth.translation.vector).norm();

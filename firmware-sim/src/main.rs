@@ -26,8 +26,7 @@ mod firmware {
     use cortex_m_rt::{entry, exception};
     use cortex_m_semihosting::{debug, hio};
     use panic_halt as _;
-    use sgreg_core::coarse::CoarseWorkspace;
-    use sgreg_core::graph::SceneGraph;
+    use sgreg_core::coarse::RemoteWorkspace;
     use sgreg_core::message::RemoteMap;
 
     use crate::scenario::{MATCHES, NODES, Stage, run, write_summary};
@@ -83,11 +82,10 @@ mod firmware {
     fn main() -> ! {
         // Placed in .bss by the linker (cortex-m-rt hands `static mut` here out as `&'static
         // mut`), so they count as static RAM and never sit on the stack.
-        static mut WORKSPACE: CoarseWorkspace<NODES, MATCHES> = CoarseWorkspace::new();
+        static mut WORKSPACE: RemoteWorkspace<NODES, MATCHES> = RemoteWorkspace::new();
         static mut REMOTE: RemoteMap<NODES> = RemoteMap::new([0; 3], None);
-        static mut OWN: SceneGraph<NODES> = SceneGraph::new();
 
-        let code = report(WORKSPACE, REMOTE, OWN);
+        let code = report(WORKSPACE, REMOTE);
         debug::exit(code);
         loop {
             cortex_m::asm::wfi();
@@ -95,9 +93,8 @@ mod firmware {
     }
 
     fn report(
-        workspace: &mut CoarseWorkspace<NODES, MATCHES>,
+        workspace: &mut RemoteWorkspace<NODES, MATCHES>,
         remote: &mut RemoteMap<NODES>,
-        own: &mut SceneGraph<NODES>,
     ) -> debug::ExitStatus {
         let Ok(mut out) = hio::hstdout() else { return debug::EXIT_FAILURE };
         let Some(peripherals) = cortex_m::Peripherals::take() else {
@@ -120,7 +117,7 @@ mod firmware {
 
         let mut stage_ticks = [0u64; Stage::ALL.len()];
         let mut last = ticks();
-        let result = run(workspace, remote, own, |stage| {
+        let result = run(workspace, remote, |stage| {
             let now = ticks();
             if let Some(slot) = Stage::ALL.iter().position(|&s| s == stage) {
                 stage_ticks[slot] = now - last;

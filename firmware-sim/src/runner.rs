@@ -14,8 +14,7 @@ use anyhow::{Context, Result, bail, ensure};
 use clap::{Parser, Subcommand, ValueEnum};
 use object::{Object, ObjectSection};
 use serde_json::json;
-use sgreg_core::coarse::CoarseWorkspace;
-use sgreg_core::graph::SceneGraph;
+use sgreg_core::coarse::RemoteWorkspace;
 use sgreg_core::message::RemoteMap;
 
 use crate::scenario::{MATCHES, NODES, Stage, run, write_summary};
@@ -133,11 +132,9 @@ pub fn main() -> ExitCode {
 
 /// The result lines of the run on the host.
 fn host_lines() -> Result<String> {
-    let mut workspace = Box::new(CoarseWorkspace::<NODES, MATCHES>::new());
+    let mut workspace = Box::new(RemoteWorkspace::<NODES, MATCHES>::new());
     let mut remote = Box::new(RemoteMap::<NODES>::new([0; 3], None));
-    let mut own = Box::new(SceneGraph::<NODES>::new());
-    let summary =
-        run(&mut workspace, &mut remote, &mut own, |_| {}).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let summary = run(&mut workspace, &mut remote, |_| {}).map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut lines = String::new();
     write_summary(&mut lines, &summary)?;
     Ok(lines)

@@ -8,8 +8,8 @@
 
 use core::fmt::Write;
 
-use sgreg_core::coarse::{CoarseConfig, CoarseError, CoarseWorkspace};
-use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
+use sgreg_core::coarse::{CoarseConfig, CoarseError, RemoteWorkspace};
+use sgreg_core::graph::{ClassNames, LabelClasses};
 use sgreg_core::message::{
     GraphBlobError, MessageError, RemoteMap, ReplayGuard, read_graph_blob_into, weights_tag,
 };
@@ -124,17 +124,18 @@ pub fn frames(container: &[u8]) -> impl Iterator<Item = Result<&[u8], ScenarioEr
 
 /// Runs the registration, calling `mark` at the end of each [`Stage`].
 ///
-/// The large state — the workspace, the remote map and the own graph — is the caller's (on
-/// the firmware, statics in .bss), so the stack holds only what the stages need.
+/// The large state — the workspace (which holds the own graph, decoded into it in place) and
+/// the remote map — is the caller's (on the firmware, statics in .bss), so the stack holds only
+/// what the stages need.
 pub fn run(
-    workspace: &mut CoarseWorkspace<NODES, MATCHES>,
+    workspace: &mut RemoteWorkspace<NODES, MATCHES>,
     remote: &mut RemoteMap<NODES>,
-    own: &mut SceneGraph<NODES>,
     mut mark: impl FnMut(Stage),
 ) -> Result<Summary, ScenarioError> {
     let model = sgreg_weights::shipped().map_err(ScenarioError::Weights)?;
     let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
-    read_graph_blob_into(OWN_GRAPH, own).map_err(ScenarioError::Graph)?;
+    read_graph_blob_into(OWN_GRAPH, workspace.own_graph_mut()).map_err(ScenarioError::Graph)?;
+    let own_nodes = workspace.own().graph().len();
     let config = CoarseConfig::default();
     mark(Stage::Setup);
 
@@ -145,18 +146,19 @@ pub fn run(
         remote.apply(frame?, None, &mut guard).map_err(ScenarioError::Message)?;
         received += 1;
     }
-    workspace.receive(remote.nodes()).map_err(ScenarioError::Coarse)?;
     mark(Stage::Receive);
 
-    workspace.encode_own(own, &classes, &model).map_err(ScenarioError::Coarse)?;
+    workspace.prepare_own(&classes).map_err(ScenarioError::Coarse)?;
+    workspace.encode_own(&model).map_err(ScenarioError::Coarse)?;
     mark(Stage::Encode);
-    let matches = workspace.match_received(&config).map_err(ScenarioError::Coarse)?;
+    let matches = workspace.match_remote(remote.nodes(), &config).map_err(ScenarioError::Coarse)?;
     mark(Stage::Match);
-    let result = workspace.solve_received(matches, &config).map_err(ScenarioError::Coarse)?;
+    let result =
+        workspace.solve_remote(matches, remote.nodes(), &config).map_err(ScenarioError::Coarse)?;
     mark(Stage::Pose);
 
     let mut feature_hash = 0x811c_9dc5u32;
-    for feature in workspace.features()[0] {
+    for feature in workspace.own().features() {
         let bytes =
             feature.values.iter().map(|&v| v as u8).chain(feature.scale.to_bits().to_le_bytes());
         for b in bytes {
@@ -171,7 +173,7 @@ pub fn run(
         *bits = if col < 3 { r[(row, col)] } else { v[row] }.to_bits();
     }
     Ok(Summary {
-        own_nodes: own.len(),
+        own_nodes,
         remote_nodes: remote.complete().count(),
         frames: received,
         matches: result.matches.len(),

@@ -110,8 +110,9 @@ enum Side {
 /// [`NEIGHBOUR_CACHE`] neighbour terms with the tick each was last used (0: empty).
 #[derive(Debug, Clone)]
 struct NeighbourCache {
-    /// Entries in use, 1..=NEIGHBOUR_CACHE.
-    entries: usize,
+    /// Entries in use, 1..=NEIGHBOUR_CACHE; 0 (the default) for all of them, so a zeroed
+    /// scratch is a valid one (on firmware it then sits in .bss, not in .data and flash).
+    limit: usize,
     keys: [(usize, Side); NEIGHBOUR_CACHE],
     used: [u32; NEIGHBOUR_CACHE],
     terms: [[i32; 3 * QKV]; NEIGHBOUR_CACHE],
@@ -121,7 +122,7 @@ struct NeighbourCache {
 impl NeighbourCache {
     const fn new() -> Self {
         Self {
-            entries: NEIGHBOUR_CACHE,
+            limit: 0,
             keys: [(0, Side::First); NEIGHBOUR_CACHE],
             used: [0; NEIGHBOUR_CACHE],
             terms: [[0; 3 * QKV]; NEIGHBOUR_CACHE],
@@ -151,7 +152,8 @@ impl NeighbourCache {
         anchor: usize,
         triplets: &Triplets<N, K>,
     ) -> &[i32; 3 * QKV] {
-        let hit = (0..self.entries).find(|&e| self.used[e] != 0 && self.keys[e] == (node, side));
+        let entries = if self.limit == 0 { NEIGHBOUR_CACHE } else { self.limit };
+        let hit = (0..entries).find(|&e| self.used[e] != 0 && self.keys[e] == (node, side));
         let entry = match hit {
             Some(entry) => entry,
             None => {
@@ -176,7 +178,7 @@ impl NeighbourCache {
                 };
                 let mut entry = 0;
                 let mut furthest = 0;
-                for e in 0..self.entries {
+                for e in 0..entries {
                     let next = next_use(self.keys[e], self.used[e]);
                     if next > furthest {
                         (entry, furthest) = (e, next);
@@ -285,7 +287,7 @@ impl<const N: usize, const K: usize> EncoderScratch<N, K> {
     /// fewer entries mean more recomputation, never other results (the tests use it to show
     /// exactly that).
     pub fn limit_neighbour_cache(&mut self, entries: usize) {
-        self.neighbours.entries = entries.clamp(1, NEIGHBOUR_CACHE);
+        self.neighbours.limit = entries.clamp(1, NEIGHBOUR_CACHE);
     }
 }
 
@@ -332,7 +334,7 @@ pub fn encode_into<const N: usize, const K: usize>(
     }
     scratch.neighbours.clear();
     for i in 0..nodes.len() {
-        let message = attend(i, triplets, model, scratch)?;
+        let message = attend(i, graph, triplets, model, scratch)?;
         let Some(x0) = scratch.x0.get(i) else { break };
         // `features` holds at most N and the graph at most N nodes.
         let _ = features.push(project(x0, &message, model));
@@ -368,6 +370,7 @@ fn initial_feature(
 /// The message of anchor `i`: single-head attention among its triplets, then the mean.
 fn attend<const N: usize, const K: usize>(
     i: usize,
+    graph: &SceneGraph<N>,
     triplets: &Triplets<N, K>,
     model: &Model<'_>,
     scratch: &mut EncoderScratch<N, K>,
@@ -385,15 +388,11 @@ fn attend<const N: usize, const K: usize>(
     let (mut distinct_j, mut distinct_k) = (0usize, 0usize);
     for (at, t) in own.iter().take(count).enumerate() {
         let (j, k) = (usize::from(t.j), usize::from(t.k));
-        if j >= triplets.node_count() || k >= triplets.node_count() {
-            return Err(EncodeError::TripletsMismatch);
-        }
+        let shape = t.geometry(graph, i).ok_or(EncodeError::TripletsMismatch)?;
         geometry.ends[at] = (j, k);
-        geometry.cos[at] = quantized_embedding(t.geometry.cos_xy, g_unit);
-        geometry.slot_j[at] =
-            slot_of(j, t.geometry.d_ij, g_unit, &mut geometry.first, &mut distinct_j);
-        geometry.slot_k[at] =
-            slot_of(k, t.geometry.d_ik, g_unit, &mut geometry.second, &mut distinct_k);
+        geometry.cos[at] = quantized_embedding(shape.cos_xy, g_unit);
+        geometry.slot_j[at] = slot_of(j, shape.d_ij, g_unit, &mut geometry.first, &mut distinct_j);
+        geometry.slot_k[at] = slot_of(k, shape.d_ik, g_unit, &mut geometry.second, &mut distinct_k);
     }
     // Pass 1, channel by channel: the geometric term of every triplet.
     let mut from_first = [0i32; K];
@@ -537,9 +536,20 @@ pub fn feature_scores<const R: usize, const C: usize>(
     reference: &[Feature],
     scores: &mut crate::matching::ScoreMatrix<R, C>,
 ) -> Result<(), crate::matching::MatrixError> {
-    scores.resize(src.len(), reference.len())?;
+    feature_scores_by(src, reference.len(), |c| reference.get(c), scores)
+}
+
+/// [`feature_scores`] against `columns` reference features read through `reference` (for
+/// features that stay where a message delivered them).
+pub fn feature_scores_by<'f, const R: usize, const C: usize>(
+    src: &[Feature],
+    columns: usize,
+    reference: impl Fn(usize) -> Option<&'f Feature>,
+    scores: &mut crate::matching::ScoreMatrix<R, C>,
+) -> Result<(), crate::matching::MatrixError> {
+    scores.resize(src.len(), columns)?;
     let inv_sqrt_d = 1.0 / libm::sqrtf(FEATURE as f32);
-    scores.fill_with(|r, c| match (src.get(r), reference.get(c)) {
+    scores.fill_with(|r, c| match (src.get(r), reference(c)) {
         (Some(a), Some(b)) => {
             dot_i8_i8(&a.values, &b.values) as f32 * (a.scale * b.scale * inv_sqrt_d)
         }

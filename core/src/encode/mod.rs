@@ -22,5 +22,5 @@ pub mod sinusoid;
 
 pub use encoder::{
     BOX_DIM, BOX_HIDDEN, EncodeError, EncoderScratch, FEATURE, Feature, GEOMETRY, NEIGHBOUR_CACHE,
-    NodeFeatures, QKV, X0, check_dims, encode, encode_into, feature_scores,
+    NodeFeatures, QKV, X0, check_dims, encode, encode_into, feature_scores, feature_scores_by,
 };

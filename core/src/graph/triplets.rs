@@ -26,18 +26,40 @@ pub struct TripletGeometry {
     pub cos_xy: f32,
 }
 
-/// One triplet: an anchor and an anti-clockwise ordered pair of its neighbours (node indices).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One triplet of an anchor: an anti-clockwise ordered pair of its neighbours (node indices).
+/// Only the pair is stored (4 B; a 64-node set is 5 KB instead of 26 KB): its geometry comes
+/// from the graph's centers with [`Triplet::geometry`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Triplet {
-    /// Anchor node index `i`.
-    pub anchor: u16,
     /// First neighbour `j` (the pair turns anti-clockwise from `j` to `k`).
     pub j: u16,
     /// Second neighbour `k`.
     pub k: u16,
-    /// The geometry the encoder embeds.
-    pub geometry: TripletGeometry,
+}
+
+impl Triplet {
+    /// The geometry the encoder embeds, from the centers of `graph` (the graph the triplets
+    /// were built for) with `anchor` the triplet's node index; `None` when an index is not a
+    /// node of `graph`.
+    pub fn geometry<const N: usize>(
+        &self,
+        graph: &SceneGraph<N>,
+        anchor: usize,
+    ) -> Option<TripletGeometry> {
+        let nodes = graph.nodes();
+        let center = |i: usize| nodes.get(i).map(|n| n.center);
+        let o_i = center(anchor)?;
+        let (e_ij, e_ik) = (center(usize::from(self.j))? - o_i, center(usize::from(self.k))? - o_i);
+        let norm_xy = |v: &nalgebra::Vector3<f32>| libm::sqrtf(v.x * v.x + v.y * v.y);
+        let denominator = norm_xy(&e_ij) * norm_xy(&e_ik);
+        let cos_xy = if denominator < 1e-12 {
+            1.0
+        } else {
+            ((e_ij.x * e_ik.x + e_ij.y * e_ik.y) / denominator).clamp(-1.0, 1.0)
+        };
+        Some(TripletGeometry { d_ij: e_ij.norm(), d_ik: e_ik.norm(), cos_xy })
+    }
 }
 
 /// The triplets of every node of a graph: at most `K` per node, for at most `N` nodes.
@@ -66,7 +88,7 @@ impl<const N: usize, const K: usize> Triplets<N, K> {
         triplets
     }
 
-    /// Rebuilds in place (avoids moving the ≈ 26 KB of a 64-node set on a small stack).
+    /// Rebuilds in place.
     pub fn fill<const E: usize>(&mut self, graph: &SceneGraph<N>, edges: &Edges<E>) {
         let nodes = graph.nodes();
         self.nodes = nodes.len();
@@ -124,23 +146,12 @@ impl<const N: usize, const K: usize> Triplets<N, K> {
     }
 }
 
+/// The pair `{j, k}` of anchor `i` ordered anti-clockwise about z.
 fn make_triplet<const N: usize>(graph: &SceneGraph<N>, i: usize, j: usize, k: usize) -> Triplet {
     let nodes = graph.nodes();
     let e_ij = nodes[j].center - nodes[i].center;
     let e_ik = nodes[k].center - nodes[i].center;
     let cross_z = e_ij.x * e_ik.y - e_ij.y * e_ik.x;
-    let (j, k, e_ij, e_ik) = if cross_z < 0.0 { (k, j, e_ik, e_ij) } else { (j, k, e_ij, e_ik) };
-    let norm_xy = |v: &nalgebra::Vector3<f32>| libm::sqrtf(v.x * v.x + v.y * v.y);
-    let denominator = norm_xy(&e_ij) * norm_xy(&e_ik);
-    let cos_xy = if denominator < 1e-12 {
-        1.0
-    } else {
-        ((e_ij.x * e_ik.x + e_ij.y * e_ik.y) / denominator).clamp(-1.0, 1.0)
-    };
-    Triplet {
-        anchor: i as u16,
-        j: j as u16,
-        k: k as u16,
-        geometry: TripletGeometry { d_ij: e_ij.norm(), d_ik: e_ik.norm(), cos_xy },
-    }
+    let (j, k) = if cross_z < 0.0 { (k, j) } else { (j, k) };
+    Triplet { j: j as u16, k: k as u16 }
 }

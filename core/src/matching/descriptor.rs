@@ -67,8 +67,7 @@ impl<const N: usize> Descriptors<N> {
             }
             d[DEGREE] = libm::log1pf(degree as f32);
             normalise(&mut d[LABELS..LABELS + LABEL_BUCKETS]);
-            for t in triplets.of(i) {
-                let g = &t.geometry;
+            for g in triplets.of(i).iter().filter_map(|t| t.geometry(graph, i)) {
                 soft_bin(&mut d[LENGTHS..LENGTHS + LENGTH_BINS], g.d_ij / LENGTH_BIN_M - 0.5);
                 soft_bin(&mut d[LENGTHS..LENGTHS + LENGTH_BINS], g.d_ik / LENGTH_BIN_M - 0.5);
                 let angle_pos = (g.cos_xy + 1.0) * 0.5 * (ANGLE_BINS - 1) as f32;

@@ -9,7 +9,7 @@ use std::collections::HashMap;
 
 use anyhow::{Context, Result};
 use sgreg_core::encode::sinusoid::{TRIPLET_EMBEDDING, embed_triplet};
-use sgreg_core::graph::{Edges, LabelClasses, SceneGraph, Triplets};
+use sgreg_core::graph::{Edges, LabelClasses, SceneGraph, Triplet, Triplets};
 
 use crate::labels::LabelVocabulary;
 use crate::metrics::{NodeOverlap, Transform64};
@@ -145,7 +145,9 @@ pub fn graph_example(graph: &SceneGraph<NODES>, triplets: &Triplets<NODES, K>) -
         extents: nodes.iter().map(|n| [n.extent.x, n.extent.y, n.extent.z]).collect(),
         triplets: (0..nodes.len())
             .map(|i| {
-                triplets.of(i).iter().map(|t| (t.j, t.k, embed_triplet(&t.geometry))).collect()
+                // Built for this graph, so every triplet has its geometry.
+                let embed = |t: &Triplet| Some((t.j, t.k, embed_triplet(&t.geometry(graph, i)?)));
+                triplets.of(i).iter().filter_map(embed).collect()
             })
             .collect(),
     }

@@ -1,0 +1,139 @@
+//! Both graphs in one workspace: the host's registrations, the benchmarks and the tests.
+
+use super::prepared::{Encoder, PoseBuffers, PreparedGraph};
+use super::{CoarseConfig, CoarseError, CoarseResult};
+use crate::encode::{Feature, feature_scores};
+use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
+use crate::matching::{Descriptors, Match, match_nodes};
+
+/// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches.
+#[derive(Debug, Clone)]
+pub struct CoarseWorkspace<const N: usize, const M: usize> {
+    /// `[source, reference]`.
+    sides: [PreparedGraph<N>; 2],
+    buffers: PoseBuffers<N, M>,
+    encoder: Encoder<N>,
+}
+
+impl<const N: usize, const M: usize> Default for CoarseWorkspace<N, M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
+    /// Empty buffers.
+    pub const fn new() -> Self {
+        Self {
+            sides: [PreparedGraph::new(), PreparedGraph::new()],
+            buffers: PoseBuffers::new(),
+            encoder: Encoder::new(),
+        }
+    }
+
+    /// The graphs as matched (ceilings dropped): `[source, reference]`.
+    pub fn graphs(&self) -> [&SceneGraph<N>; 2] {
+        self.sides.each_ref().map(PreparedGraph::graph)
+    }
+
+    /// Registers `src` onto `reference`: estimates `T_ref_src`. Runs [`Self::prepare`],
+    /// [`Self::match_nodes`] and [`Self::solve`] in turn.
+    pub fn register(
+        &mut self,
+        src: &SceneGraph<N>,
+        reference: &SceneGraph<N>,
+        classes: &LabelClasses,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
+        self.prepare(src, reference, classes)?;
+        let matches = self.match_nodes(config)?;
+        self.solve(matches, config)
+    }
+
+    /// Registers `src` onto `reference` with the learned encoder: [`Self::prepare`],
+    /// [`Self::match_nodes_learned`] and [`Self::solve`]. Label ids index `model`'s table.
+    pub fn register_learned(
+        &mut self,
+        src: &SceneGraph<N>,
+        reference: &SceneGraph<N>,
+        classes: &LabelClasses,
+        model: &sgreg_weights::Model<'_>,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
+        self.prepare(src, reference, classes)?;
+        let matches = self.match_nodes_learned(model, config)?;
+        self.solve(matches, config)
+    }
+
+    /// Stage 1: copies both graphs (ceilings dropped) and builds their edges and triplets.
+    pub fn prepare(
+        &mut self,
+        src: &SceneGraph<N>,
+        reference: &SceneGraph<N>,
+        classes: &LabelClasses,
+    ) -> Result<(), CoarseError> {
+        let [src_side, ref_side] = &mut self.sides;
+        src_side.prepare(src, classes)?;
+        ref_side.prepare(reference, classes)
+    }
+
+    /// Stage 2: node descriptors, scores, dual softmax and mutual top-k.
+    pub fn match_nodes(
+        &mut self,
+        config: &CoarseConfig,
+    ) -> Result<heapless::Vec<Match, M>, CoarseError> {
+        let [src, reference] = self
+            .sides
+            .each_ref()
+            .map(|side| Descriptors::compute(side.graph(), side.edges(), side.triplets()));
+        src.scores_against(&reference, &config.descriptor, &mut self.buffers.scores)?;
+        Ok(match_nodes(&mut self.buffers.scores, &config.matching)?)
+    }
+
+    /// Stage 2 with the learned encoder: int8 node features of both graphs, `S = ⟨y_i, y_j⟩/√d`,
+    /// dual softmax and mutual top-k.
+    pub fn match_nodes_learned(
+        &mut self,
+        model: &sgreg_weights::Model<'_>,
+        config: &CoarseConfig,
+    ) -> Result<heapless::Vec<Match, M>, CoarseError> {
+        self.encode(model)?;
+        let [src, reference] = &self.sides;
+        feature_scores(src.features(), reference.features(), &mut self.buffers.scores)?;
+        Ok(match_nodes(&mut self.buffers.scores, &config.matching)?)
+    }
+
+    /// Encodes both prepared graphs with the learned encoder (see [`Self::features`]).
+    pub fn encode(&mut self, model: &sgreg_weights::Model<'_>) -> Result<(), CoarseError> {
+        for side in &mut self.sides {
+            side.encode(model, &mut self.encoder)?;
+        }
+        Ok(())
+    }
+
+    /// Node features of `[source, reference]` after [`Self::encode`].
+    pub fn features(&self) -> [&[Feature]; 2] {
+        self.sides.each_ref().map(PreparedGraph::features)
+    }
+
+    /// Stage 3: GNC-TLS on the centers of the matched nodes.
+    pub fn solve(
+        &mut self,
+        matches: heapless::Vec<Match, M>,
+        config: &CoarseConfig,
+    ) -> Result<CoarseResult<M>, CoarseError> {
+        let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
+        let center = |nodes: &[crate::graph::Node], i: usize| nodes.get(i).map(|n| n.center);
+        self.buffers.solve(matches, |i| center(src, i), |j| center(reference, j), config)
+    }
+
+    /// Edges of `[source, reference]` as prepared.
+    pub fn edges(&self) -> [&Edges; 2] {
+        self.sides.each_ref().map(PreparedGraph::edges)
+    }
+
+    /// Triplets of `[source, reference]` as prepared.
+    pub fn triplets(&self) -> [&Triplets<N>; 2] {
+        self.sides.each_ref().map(PreparedGraph::triplets)
+    }
+}
