@@ -10,12 +10,14 @@
 use std::{env, fs, path::PathBuf};
 
 use sgreg_core::coarse::CoarseWorkspace;
-use sgreg_core::graph::{ClassNames, LabelClasses};
+use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
 use sgreg_core::message::profile::ESP_NOW_V1;
 use sgreg_core::message::{
     CoarseSender, PROFILES, SenderConfig, graph_blob_max_len, weights_tag, write_graph_blob,
 };
-use sgreg_core::sample::{office_reference, office_source, relabel};
+use sgreg_core::sample::{
+    office_floor_reference, office_floor_source, office_reference, office_source, relabel,
+};
 
 /// Capacity the inputs are built for (the firmware's `NODES`).
 const NODES: usize = 64;
@@ -39,29 +41,45 @@ fn main() {
     fs::copy(layout, out.join("memory.x")).expect("memory layout is readable");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rustc-link-arg-bins=-Tlink.x");
+    // defmt's interned format strings live in a section of the ELF `defmt-print` reads.
+    println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
 }
 
 fn write_inputs(out: &std::path::Path) {
     let model = sgreg_weights::shipped().expect("shipped weights parse");
-    let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
-    let own = relabel(&office_source::<NODES>().expect("sample"), &model.names).expect("labels");
-    let reference =
-        relabel(&office_reference::<NODES>().expect("sample"), &model.names).expect("labels");
+    let office = (office_source::<NODES>(), office_reference::<NODES>());
+    let floor = (office_floor_source::<NODES>(), office_floor_reference::<NODES>());
+    for (scene, (own, reference)) in [("office", office), ("floor", floor)] {
+        let own = relabel(&own.expect("sample"), &model.names).expect("labels");
+        let reference = relabel(&reference.expect("sample"), &model.names).expect("labels");
+        write_scene(out, scene, &model, &own, &reference);
+    }
+}
 
+/// `own_graph-<scene>.bin`, and the reference agent's coarse message as frames per link profile:
+/// `frames-<scene>.bin` for ESP-NOW v1 (what the firmware reads), `frames-<scene>-<profile>.bin`
+/// for the others (the link simulation).
+fn write_scene(
+    out: &std::path::Path,
+    scene: &str,
+    model: &sgreg_weights::Model<'_>,
+    own: &SceneGraph<NODES>,
+    reference: &SceneGraph<NODES>,
+) {
+    let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
     let mut blob = vec![0u8; graph_blob_max_len(NODES)];
-    let blob = write_graph_blob(&own, &mut blob).expect("blob fits").to_vec();
-    fs::write(out.join("own_graph.bin"), blob).expect("OUT_DIR is writable");
+    let blob = write_graph_blob(own, &mut blob).expect("blob fits").to_vec();
+    fs::write(out.join(format!("own_graph-{scene}.bin")), blob).expect("OUT_DIR is writable");
 
     // The reference agent encodes its graph and broadcasts one full coarse message.
     let mut workspace = Box::new(CoarseWorkspace::<NODES, { 3 * NODES }>::new());
-    workspace.prepare(&reference, &reference, &classes).expect("reference graph");
-    workspace.encode(&model).expect("reference encodes");
-    let sent = &workspace.graphs()[0];
-    // One full message per link profile (the firmware reads ESP-NOW v1; the link simulation
-    // any of them), each frame behind its little-endian u16 length, as a radio driver would
-    // hand them over one by one.
+    workspace.prepare(reference, reference, &classes).expect("reference graph");
+    workspace.encode(model).expect("reference encodes");
+    let sent = workspace.graphs()[0];
+    // Each frame behind its little-endian u16 length, as a radio driver would hand them over
+    // one by one.
     for profile in PROFILES {
-        let tag = weights_tag(&model);
+        let tag = weights_tag(model);
         let mut sender = CoarseSender::<NODES>::new(SenderConfig::new(REFERENCE_AGENT, tag));
         let mut frames = Vec::new();
         let mut buf = vec![0u8; profile.mtu];
@@ -72,9 +90,9 @@ fn write_inputs(out: &std::path::Path) {
             })
             .expect("message fits");
         let name = if profile == ESP_NOW_V1 {
-            "frames.bin".to_string()
+            format!("frames-{scene}.bin")
         } else {
-            format!("frames-{}.bin", profile.name)
+            format!("frames-{scene}-{}.bin", profile.name)
         };
         fs::write(out.join(name), frames).expect("OUT_DIR is writable");
     }

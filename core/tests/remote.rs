@@ -82,7 +82,7 @@ fn registering_against_the_received_message_agrees_with_encoding_both_graphs() {
         map.apply(frame, None, &mut guard).unwrap();
     }
     let mut workspace = Box::new(RemoteWorkspace::<N, { 3 * N }>::new());
-    let received = workspace.register(&src, map.nodes(), &classes, &model, &config).unwrap();
+    let pose = workspace.register(&src, map.nodes(), &classes, &model, &config).unwrap();
 
     // Same node matches by id (the scale crosses the link as f16, so scores differ in the last
     // bits) and the same pose to within a millimetre and a hundredth of a degree.
@@ -99,9 +99,10 @@ fn registering_against_the_received_message_agrees_with_encoding_both_graphs() {
     };
     let by_graph = |i: usize| local.graphs()[1].nodes()[i].id;
     let by_message = |i: usize| remote_ids[i];
-    assert_eq!(ids(&received.matches, &by_message), ids(&both.matches, &by_graph));
-    let (a, b) = (received.pose.transform, both.pose.transform);
+    assert_eq!(ids(workspace.matches(), &by_message), ids(&both.matches, &by_graph));
+    assert_eq!(workspace.inliers().len(), workspace.matches().len());
+    let (a, b) = (pose.transform, both.pose.transform);
     assert!((a.translation.vector - b.translation.vector).norm() < 1e-3);
     assert!(a.rotation.angle_to(&b.rotation) < 1e-4);
-    assert_eq!(received.pose.inlier_count, both.pose.inlier_count);
+    assert_eq!(pose.inlier_count, both.pose.inlier_count);
 }

@@ -18,7 +18,7 @@ use sgreg_core::graph::{ClassNames, LabelClasses};
 use sgreg_core::message::{RemoteMap, ReplayGuard, read_graph_blob, weights_tag};
 use sgreg_core::sample::office_t_ref_src;
 
-use crate::scenario::{MATCHES, NODES, OWN_GRAPH, frames};
+use crate::scenario::{MATCHES, NODES, OFFICE, frames};
 
 /// Messages sent per trial (the success share is reported after each).
 pub const MESSAGES: usize = 3;
@@ -26,7 +26,7 @@ pub const MESSAGES: usize = 3;
 const SUCCESS_M: f32 = 0.2;
 const SUCCESS_RAD: f32 = 5.0 * core::f32::consts::PI / 180.0;
 
-/// The frames of one full message on `profile` (built by `build.rs`).
+/// The frames of the office's full message on `profile` (built by `build.rs`).
 fn message_frames(profile: &str) -> Result<&'static [u8]> {
     macro_rules! frames_of {
         ($($name:literal => $file:literal),*) => {
@@ -38,12 +38,12 @@ fn message_frames(profile: &str) -> Result<&'static [u8]> {
         };
     }
     Ok(frames_of!(
-        "esp-now-v1" => "frames.bin",
-        "mavlink-encapsulated" => "frames-mavlink-encapsulated.bin",
-        "mavlink-tunnel" => "frames-mavlink-tunnel.bin",
-        "ieee-802.15.4" => "frames-ieee-802.15.4.bin",
-        "esp-now-v2" => "frames-esp-now-v2.bin",
-        "udp" => "frames-udp.bin"
+        "esp-now-v1" => "frames-office.bin",
+        "mavlink-encapsulated" => "frames-office-mavlink-encapsulated.bin",
+        "mavlink-tunnel" => "frames-office-mavlink-tunnel.bin",
+        "ieee-802.15.4" => "frames-office-ieee-802.15.4.bin",
+        "esp-now-v2" => "frames-office-esp-now-v2.bin",
+        "udp" => "frames-office-udp.bin"
     ))
 }
 
@@ -121,7 +121,7 @@ pub fn simulate(config: &LinkConfig, losses: &[f64]) -> Result<Vec<LossResult>> 
     let bytes: usize = message.iter().map(|f| f.len()).sum();
     let model = sgreg_weights::shipped().map_err(|e| anyhow::anyhow!("weights: {e}"))?;
     let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
-    let own = read_graph_blob::<NODES>(OWN_GRAPH).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let own = read_graph_blob::<NODES>(OFFICE.own_graph).map_err(|e| anyhow::anyhow!("{e}"))?;
     let truth = office_t_ref_src();
     let mut workspace = Box::new(RemoteWorkspace::<NODES, MATCHES>::new());
     let mut remote = Box::new(RemoteMap::<NODES>::new(weights_tag(&model), None));
@@ -155,10 +155,10 @@ pub fn simulate(config: &LinkConfig, losses: &[f64]) -> Result<Vec<LossResult>> 
                 let config = CoarseConfig::default();
                 let ok = workspace
                     .register(&own, remote.nodes(), &classes, &model, &config)
-                    .is_ok_and(|r| {
-                        let t = r.pose.transform;
+                    .is_ok_and(|pose| {
+                        let t = pose.transform;
                         let dt = (t.translation.vector - truth.translation.vector).norm();
-                        r.pose.inlier_count >= 3
+                        pose.inlier_count >= 3
                             && dt < SUCCESS_M
                             && t.rotation.angle_to(&truth.rotation) < SUCCESS_RAD
                     });

@@ -2,13 +2,15 @@
 //!
 //! On `thumbv7em-none-eabihf` this is a bare-metal Cortex-M4F image (cortex-m-rt, no heap, no
 //! global allocator: it would not link if the core needed `alloc`) that registers its own
-//! scene graph against a received coarse message ([`scenario`]) and reports over semihosting:
-//! the result, the SysTick ticks of each stage (under `qemu -icount shift=0` they advance with
-//! executed instructions; a delay loop of known length calibrates them) and the peak stack.
+//! scene graph against a received coarse message, for each of the [`scenario`] scenes, and
+//! logs with `defmt` over semihosting (`defmt-semihosting`; `defmt-print` decodes the frames
+//! with the ELF's interned strings): the result, the SysTick ticks of each stage (under
+//! `qemu -icount shift=0` they advance with executed instructions; a delay loop of known length
+//! calibrates them) and the peak stack.
 //!
 //! On the host the binary is the runner: `sgreg-firmware-sim` prints the same result lines
-//! from the same core, and `sgreg-firmware-sim report` builds the firmware, runs it in QEMU
-//! and prints the JSON report (see `--help`).
+//! from the same core, and `sgreg-firmware-sim report` builds the firmware, runs it in QEMU,
+//! decodes its log with `defmt-print` and prints the JSON report (see `--help`).
 #![cfg_attr(target_os = "none", no_std)]
 #![cfg_attr(target_os = "none", no_main)]
 // The core forbids unsafe code; the firmware needs it once, to read the painted stack.
@@ -24,12 +26,13 @@ mod firmware {
     use cortex_m::peripheral::SYST;
     use cortex_m::peripheral::syst::SystClkSource;
     use cortex_m_rt::{entry, exception};
-    use cortex_m_semihosting::{debug, hio};
+    use cortex_m_semihosting::debug;
+    use defmt_semihosting as _;
     use panic_halt as _;
     use sgreg_core::coarse::RemoteWorkspace;
     use sgreg_core::message::RemoteMap;
 
-    use crate::scenario::{MATCHES, NODES, Stage, run, write_summary};
+    use crate::scenario::{MATCHES, NODES, SCENES, Stage, run, write_summary};
 
     /// SysTick reload: the full 24 bits.
     const RELOAD: u32 = 0x00FF_FFFF;
@@ -96,7 +99,6 @@ mod firmware {
         workspace: &mut RemoteWorkspace<NODES, MATCHES>,
         remote: &mut RemoteMap<NODES>,
     ) -> debug::ExitStatus {
-        let Ok(mut out) = hio::hstdout() else { return debug::EXIT_FAILURE };
         let Some(peripherals) = cortex_m::Peripherals::take() else {
             return debug::EXIT_FAILURE;
         };
@@ -112,32 +114,43 @@ mod firmware {
         let start = ticks();
         cortex_m::asm::delay(CALIBRATION_LOOPS);
         let calibration = ticks() - start;
-        let _ =
-            writeln!(out, "calibration {} {}", calibration, 2 * u64::from(CALIBRATION_LOOPS) + 2);
+        let loop_instructions = 2 * u64::from(CALIBRATION_LOOPS) + 2;
+        defmt::println!("calibration {=u64} {=u64}", calibration, loop_instructions);
 
-        let mut stage_ticks = [0u64; Stage::ALL.len()];
-        let mut last = ticks();
-        let result = run(workspace, remote, |stage| {
-            let now = ticks();
-            if let Some(slot) = Stage::ALL.iter().position(|&s| s == stage) {
-                stage_ticks[slot] = now - last;
+        let mut status = debug::EXIT_SUCCESS;
+        for scene in &SCENES {
+            defmt::println!("scene {=str}", scene.name);
+            let mut stage_ticks = [0u64; Stage::ALL.len()];
+            let mut last = ticks();
+            let result = run(scene, workspace, remote, |stage| {
+                let now = ticks();
+                if let Some(slot) = Stage::ALL.iter().position(|&s| s == stage) {
+                    stage_ticks[slot] = now - last;
+                }
+                last = now;
+            });
+            for (stage, t) in Stage::ALL.iter().zip(stage_ticks) {
+                defmt::println!("stage {=str} {=u64}", stage.name(), t);
             }
-            last = now;
-        });
-        for (stage, t) in Stage::ALL.iter().zip(stage_ticks) {
-            let _ = writeln!(out, "stage {} {}", stage.name(), t);
+            // The result lines are text shared with the host build (compared bit for bit), so
+            // they cross as strings; everything else is a defmt format with its arguments.
+            let mut text = heapless::String::<512>::new();
+            match result {
+                Ok(summary) => {
+                    let _ = write_summary(&mut text, &summary);
+                    for line in text.lines() {
+                        defmt::println!("{=str}", line);
+                    }
+                }
+                Err(e) => {
+                    let _ = write!(text, "{e}");
+                    defmt::println!("error: {=str}", text.as_str());
+                    status = debug::EXIT_FAILURE;
+                }
+            }
         }
-        let _ = writeln!(out, "stack {}", peak_stack_bytes());
-        match result {
-            Ok(summary) => {
-                let _ = write_summary(&mut out, &summary);
-                debug::EXIT_SUCCESS
-            }
-            Err(e) => {
-                let _ = writeln!(out, "error: {e}");
-                debug::EXIT_FAILURE
-            }
-        }
+        defmt::println!("stack {=usize}", peak_stack_bytes());
+        status
     }
 }
 

@@ -17,7 +17,7 @@ use serde_json::json;
 use sgreg_core::coarse::RemoteWorkspace;
 use sgreg_core::message::RemoteMap;
 
-use crate::scenario::{MATCHES, NODES, Stage, run, write_summary};
+use crate::scenario::{FLOOR, MATCHES, NODES, SCENES, Scene, Stage, run, write_summary};
 
 #[derive(Parser)]
 #[command(about = "sgreg-core as Cortex-M firmware under QEMU, and the same run on the host")]
@@ -28,7 +28,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Print the host's result lines (the default): the run the firmware performs, on the host.
+    /// Print the host's result lines per scene (the default): the runs the firmware performs,
+    /// on the host.
     Host,
     /// Build the firmware for a board, run it in QEMU (needs qemu-system-arm) and print a JSON
     /// report: flash_bytes, static_ram_bytes, peak_stack_bytes, instructions per stage,
@@ -107,7 +108,10 @@ impl Board {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command.unwrap_or(Command::Host) {
-        Command::Host => host_lines().map(|lines| print!("{lines}")),
+        Command::Host => SCENES.iter().try_for_each(|scene| {
+            println!("scene {}", scene.name);
+            host_lines(scene).map(|lines| print!("{lines}"))
+        }),
         Command::Report { board, json, timeout } => report(board, json.as_deref(), timeout),
         Command::Link { profile, bitrate, loss, burst, reorder, trials, seed, json } => {
             let config = crate::link::LinkConfig {
@@ -130,11 +134,12 @@ pub fn main() -> ExitCode {
     }
 }
 
-/// The result lines of the run on the host.
-fn host_lines() -> Result<String> {
+/// The result lines of `scene`'s run on the host.
+fn host_lines(scene: &Scene) -> Result<String> {
     let mut workspace = Box::new(RemoteWorkspace::<NODES, MATCHES>::new());
     let mut remote = Box::new(RemoteMap::<NODES>::new([0; 3], None));
-    let summary = run(&mut workspace, &mut remote, |_| {}).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let summary =
+        run(scene, &mut workspace, &mut remote, |_| {}).map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut lines = String::new();
     write_summary(&mut lines, &summary)?;
     Ok(lines)
@@ -176,16 +181,24 @@ fn image_sizes(elf: &[u8]) -> Result<(u64, u64)> {
     Ok((flash, ram))
 }
 
-/// What the firmware printed.
+/// What the firmware logged.
 #[derive(Debug, Default)]
 struct FirmwareOutput {
     /// `(ticks, instructions)` of the calibration loop.
     calibration: (u64, u64),
-    stage_ticks: Vec<(String, u64)>,
+    scenes: Vec<SceneOutput>,
     stack: u64,
+}
+
+/// What the firmware logged for one scene.
+#[derive(Debug, Default)]
+struct SceneOutput {
+    name: String,
+    stage_ticks: Vec<(String, u64)>,
     result_lines: String,
 }
 
+/// Parses the firmware's log as `defmt-print` decoded it.
 fn parse_output(text: &str) -> Result<FirmwareOutput> {
     let mut out = FirmwareOutput::default();
     for line in text.lines() {
@@ -193,23 +206,57 @@ fn parse_output(text: &str) -> Result<FirmwareOutput> {
         let number = |i: usize| -> Result<u64> {
             fields.get(i).context("missing field")?.parse().with_context(|| format!("in {line:?}"))
         };
-        match fields.first() {
-            Some(&"calibration") => out.calibration = (number(1)?, number(2)?),
-            Some(&"stage") => {
-                let name = fields.get(1).context("stage without a name")?;
-                out.stage_ticks.push((name.to_string(), number(2)?));
+        let first = fields.first().copied();
+        match first {
+            Some("calibration") => out.calibration = (number(1)?, number(2)?),
+            Some("scene") => {
+                let name = fields.get(1).context("scene without a name")?.to_string();
+                out.scenes.push(SceneOutput { name, ..SceneOutput::default() });
             }
-            Some(&"stack") => out.stack = number(1)?,
-            Some(&"result") => {
-                out.result_lines += line;
-                out.result_lines.push('\n');
+            Some("stack") => out.stack = number(1)?,
+            Some("error:") => bail!("the firmware failed: {line}"),
+            Some("stage" | "result") => {
+                let scene =
+                    out.scenes.last_mut().with_context(|| format!("{line:?} before a scene"))?;
+                if first == Some("stage") {
+                    let name = fields.get(1).context("stage without a name")?;
+                    scene.stage_ticks.push((name.to_string(), number(2)?));
+                } else {
+                    scene.result_lines += line;
+                    scene.result_lines.push('\n');
+                }
             }
-            Some(&"error:") => bail!("the firmware failed: {line}"),
             _ => {}
         }
     }
-    ensure!(out.calibration.0 > 0, "the firmware printed no calibration:\n{text}");
+    ensure!(out.calibration.0 > 0, "the firmware logged no calibration:\n{text}");
     Ok(out)
+}
+
+/// Decodes the firmware's defmt log (the raw bytes it wrote over semihosting) with
+/// `defmt-print`, which reads the format strings from the ELF.
+fn decode_log(elf: &Path, log: &[u8]) -> Result<String> {
+    use std::io::Write as _;
+    let mut child = Process::new("defmt-print")
+        .args(["--log-format", "{s}", "-e"])
+        .arg(elf)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .context("running defmt-print (install it with `cargo install defmt-print`)")?;
+    let mut stdin = child.stdin.take().context("defmt-print's stdin")?;
+    let bytes = log.to_vec();
+    // Written from a thread, so a full stdout pipe cannot block the write.
+    let writer = std::thread::spawn(move || stdin.write_all(&bytes));
+    let output = child.wait_with_output().context("waiting for defmt-print")?;
+    writer.join().map_err(|_| anyhow::anyhow!("the defmt-print writer panicked"))??;
+    ensure!(
+        output.status.success(),
+        "defmt-print failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    Ok(String::from_utf8_lossy(&output.stdout).into_owned())
 }
 
 /// The 3×4 transform from the `result pose_bits` line.
@@ -247,26 +294,44 @@ fn report(board: Board, json_path: Option<&Path>, timeout: u64) -> Result<()> {
         .arg(&image)
         .output()
         .context("running qemu-system-arm (Debian package qemu-system-arm)")?;
-    let text = String::from_utf8_lossy(&output.stdout);
+    let text = decode_log(&image, &output.stdout)?;
     ensure!(output.status.success(), "QEMU exited with {}:\n{text}", output.status);
     let fw = parse_output(&text)?;
-    for stage in Stage::ALL {
-        let reported = fw.stage_ticks.iter().any(|(name, _)| name == stage.name());
-        ensure!(reported, "the firmware did not report stage {}:\n{text}", stage.name());
-    }
     let (cal_ticks, cal_instructions) = fw.calibration;
     let instructions = |ticks: u64| {
         ((u128::from(ticks) * u128::from(cal_instructions)) / u128::from(cal_ticks)) as u64
     };
-    let mut per_stage = serde_json::Map::new();
-    let mut total = 0;
-    for (name, ticks) in &fw.stage_ticks {
-        per_stage.insert(name.clone(), instructions(*ticks).into());
-        total += instructions(*ticks);
+    let mut scenes = Vec::new();
+    for scene in &SCENES {
+        let logged = fw.scenes.iter().find(|s| s.name == scene.name);
+        let logged = logged.with_context(|| format!("the firmware ran no scene {}", scene.name))?;
+        for stage in Stage::ALL {
+            let reported = logged.stage_ticks.iter().any(|(name, _)| name == stage.name());
+            ensure!(reported, "scene {}: no stage {}:\n{text}", scene.name, stage.name());
+        }
+        let mut per_stage = serde_json::Map::new();
+        let mut total = 0;
+        for (name, ticks) in &logged.stage_ticks {
+            per_stage.insert(name.clone(), instructions(*ticks).into());
+            total += instructions(*ticks);
+        }
+        per_stage.insert("total".into(), total.into());
+        let lines = &logged.result_lines;
+        scenes.push(json!({
+            "scene": scene.name,
+            "nodes": field(lines, "nodes"),
+            "remote_nodes": field(lines, "remote"),
+            "frames": field(lines, "frames"),
+            "instructions": per_stage,
+            "transform": transform(lines),
+            "matches": field(lines, "matches"),
+            "inliers": field(lines, "inliers"),
+            "equals_host": *lines == host_lines(scene)?,
+        }));
     }
-    per_stage.insert("total".into(), total.into());
-    let host = host_lines()?;
     let (flash_size, ram_size) = board.memory();
+    // The top level repeats the 40-node floor, the size the device budgets are stated for.
+    let main = scenes.iter().find(|s| s["scene"] == FLOOR.name).cloned().unwrap_or_default();
     let report = json!({
         "board": board.machine(),
         "flash_bytes": flash,
@@ -276,15 +341,17 @@ fn report(board: Board, json_path: Option<&Path>, timeout: u64) -> Result<()> {
         "ram_used_bytes": static_ram + fw.stack,
         "ram_capacity_bytes": ram_size,
         "node_capacity": NODES,
-        "nodes": field(&fw.result_lines, "nodes"),
-        "remote_nodes": field(&fw.result_lines, "remote"),
-        "frames": field(&fw.result_lines, "frames"),
-        "instructions": per_stage,
         "instructions_per_tick": cal_instructions as f64 / cal_ticks as f64,
-        "transform": transform(&fw.result_lines),
-        "matches": field(&fw.result_lines, "matches"),
-        "inliers": field(&fw.result_lines, "inliers"),
-        "equals_host": fw.result_lines == host,
+        "scene": main["scene"],
+        "nodes": main["nodes"],
+        "remote_nodes": main["remote_nodes"],
+        "frames": main["frames"],
+        "instructions": main["instructions"],
+        "transform": main["transform"],
+        "matches": main["matches"],
+        "inliers": main["inliers"],
+        "equals_host": scenes.iter().all(|s| s["equals_host"] == true),
+        "scenes": scenes,
     });
     let text = serde_json::to_string_pretty(&report)?;
     println!("{text}");
@@ -314,17 +381,22 @@ mod tests {
 
     #[test]
     fn firmware_output_parses_and_bad_output_is_an_error() {
-        let text = "calibration 50000 2000002\nstage setup 10\nstage encode 2000\nstack 4096\n\
+        let text = "calibration 50000 2000002\nscene office\nstage setup 10\nstage encode 2000\n\
                     result matches 3 inliers 2\nresult pose_bits 3f800000 00000000 00000000 \
                     00000000 00000000 3f800000 00000000 00000000 00000000 00000000 3f800000 \
-                    40000000\n";
+                    40000000\nscene floor\nstage setup 12\nstack 4096\n";
         let out = parse_output(text).unwrap();
         assert_eq!(out.calibration, (50000, 2000002));
-        assert_eq!(out.stage_ticks[1], ("encode".to_string(), 2000));
+        assert_eq!(out.scenes.len(), 2);
+        let office = &out.scenes[0];
+        assert_eq!(office.name, "office");
+        assert_eq!(office.stage_ticks[1], ("encode".to_string(), 2000));
+        assert_eq!(out.scenes[1].stage_ticks, vec![("setup".to_string(), 12)]);
         assert_eq!(out.stack, 4096);
-        assert_eq!(field(&out.result_lines, "inliers"), Some(2));
-        assert_eq!(transform(&out.result_lines).unwrap()[2][3], 2.0);
-        assert!(parse_output("stage setup x\n").is_err());
+        assert_eq!(field(&office.result_lines, "inliers"), Some(2));
+        assert_eq!(transform(&office.result_lines).unwrap()[2][3], 2.0);
+        assert!(parse_output("calibration 1 2\nstage setup 10\n").is_err(), "stage before a scene");
+        assert!(parse_output("calibration 1 2\nscene a\nstage setup x\n").is_err());
         assert!(parse_output("error: weights\n").is_err());
         assert!(parse_output("nothing\n").is_err());
     }

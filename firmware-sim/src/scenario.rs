@@ -19,10 +19,36 @@ pub const NODES: usize = 64;
 /// Match capacity (mutual top-3).
 pub const MATCHES: usize = 3 * NODES;
 
-/// The own scene graph as the mapping module hands it over.
-pub static OWN_GRAPH: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/own_graph.bin"));
-/// The reference agent's coarse message: frames, each behind a little-endian u16 length.
-pub static FRAMES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/frames.bin"));
+/// One registration the firmware runs: its own graph as the mapping module hands it over (a
+/// postcard blob) and the reference agent's coarse message as ESP-NOW v1 frames, each behind a
+/// little-endian u16 length. `build.rs` writes both from [`sgreg_core::sample`].
+#[derive(Debug, Clone, Copy)]
+pub struct Scene {
+    /// `office` or `floor`.
+    pub name: &'static str,
+    /// The own graph blob.
+    pub own_graph: &'static [u8],
+    /// The received frames.
+    pub frames: &'static [u8],
+}
+
+macro_rules! scene {
+    ($name:literal) => {
+        Scene {
+            name: $name,
+            own_graph: include_bytes!(concat!(env!("OUT_DIR"), "/own_graph-", $name, ".bin")),
+            frames: include_bytes!(concat!(env!("OUT_DIR"), "/frames-", $name, ".bin")),
+        }
+    };
+}
+
+/// The sample office: 25 own nodes against 23 received.
+pub const OFFICE: Scene = scene!("office");
+/// The office floor (office + east wing): 40 own nodes against 40 received, the size the
+/// device budgets are stated for.
+pub const FLOOR: Scene = scene!("floor");
+/// Every scene, in the order the firmware runs them.
+pub const SCENES: [Scene; 2] = [OFFICE, FLOOR];
 
 /// The stages the firmware times, in order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,7 +84,7 @@ impl Stage {
 /// What the run produced; [`write_summary`] prints it the same way on both builds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {
-    /// Nodes of the own graph.
+    /// Nodes of the own graph as encoded (ceilings dropped).
     pub own_nodes: usize,
     /// Complete remote nodes received.
     pub remote_nodes: usize,
@@ -128,21 +154,22 @@ pub fn frames(container: &[u8]) -> impl Iterator<Item = Result<&[u8], ScenarioEr
 /// the remote map — is the caller's (on the firmware, statics in .bss), so the stack holds only
 /// what the stages need.
 pub fn run(
+    scene: &Scene,
     workspace: &mut RemoteWorkspace<NODES, MATCHES>,
     remote: &mut RemoteMap<NODES>,
     mut mark: impl FnMut(Stage),
 ) -> Result<Summary, ScenarioError> {
     let model = sgreg_weights::shipped().map_err(ScenarioError::Weights)?;
     let classes = LabelClasses::from_labels(model.names.iter(), &ClassNames::DEFAULT);
-    read_graph_blob_into(OWN_GRAPH, workspace.own_graph_mut()).map_err(ScenarioError::Graph)?;
-    let own_nodes = workspace.own().graph().len();
+    read_graph_blob_into(scene.own_graph, workspace.own_graph_mut())
+        .map_err(ScenarioError::Graph)?;
     let config = CoarseConfig::default();
     mark(Stage::Setup);
 
     remote.reset(weights_tag(&model), None);
     let mut guard = ReplayGuard::<4>::new();
     let mut received = 0;
-    for frame in frames(FRAMES) {
+    for frame in frames(scene.frames) {
         remote.apply(frame?, None, &mut guard).map_err(ScenarioError::Message)?;
         received += 1;
     }
@@ -151,10 +178,10 @@ pub fn run(
     workspace.prepare_own(&classes).map_err(ScenarioError::Coarse)?;
     workspace.encode_own(&model).map_err(ScenarioError::Coarse)?;
     mark(Stage::Encode);
+    let own_nodes = workspace.own().features().len();
     let matches = workspace.match_remote(remote.nodes(), &config).map_err(ScenarioError::Coarse)?;
     mark(Stage::Match);
-    let result =
-        workspace.solve_remote(matches, remote.nodes(), &config).map_err(ScenarioError::Coarse)?;
+    let pose = workspace.solve_remote(remote.nodes(), &config).map_err(ScenarioError::Coarse)?;
     mark(Stage::Pose);
 
     let mut feature_hash = 0x811c_9dc5u32;
@@ -165,7 +192,7 @@ pub fn run(
             feature_hash = (feature_hash ^ u32::from(b)).wrapping_mul(0x0100_0193);
         }
     }
-    let t = result.pose.transform;
+    let t = pose.transform;
     let (r, v) = (t.rotation.matrix(), t.translation.vector);
     let mut pose_bits = [0u32; 12];
     for (i, bits) in pose_bits.iter_mut().enumerate() {
@@ -176,8 +203,8 @@ pub fn run(
         own_nodes,
         remote_nodes: remote.complete().count(),
         frames: received,
-        matches: result.matches.len(),
-        inliers: result.pose.inlier_count,
+        matches,
+        inliers: pose.inlier_count,
         pose_bits,
         feature_hash,
     })

@@ -1,18 +1,20 @@
-//! The firmware on an emulated Cortex-M4F computes the same registration as the host, bit for
-//! bit, and its cost is measured. Needs `qemu-system-arm` (Debian package `qemu-system-arm`;
-//! `.ci/run` installs it).
+//! The firmware on an emulated Cortex-M4F computes the same registrations as the host, bit for
+//! bit, and its cost is measured. Needs `qemu-system-arm` (Debian package `qemu-system-arm`) and
+//! `defmt-print` (`cargo install defmt-print`); `.ci/run` installs both.
 
 use std::process::Command;
 
-fn qemu_available() -> bool {
-    Command::new("qemu-system-arm").arg("--version").output().is_ok_and(|o| o.status.success())
+fn tools_available() -> bool {
+    let runs =
+        |tool: &str| Command::new(tool).arg("--version").output().is_ok_and(|o| o.status.success());
+    runs("qemu-system-arm") && runs("defmt-print")
 }
 
 /// The runner's JSON report for `board`, or `None` (said on stderr) without QEMU.
 fn report(board: &str) -> Option<serde_json::Value> {
-    if !qemu_available() {
-        assert!(std::env::var_os("CI").is_none(), "CI must install qemu-system-arm");
-        eprintln!("SKIPPED: qemu-system-arm is not installed; this test did not run");
+    if !tools_available() {
+        assert!(std::env::var_os("CI").is_none(), "CI must install qemu-system-arm, defmt-print");
+        eprintln!("SKIPPED: qemu-system-arm or defmt-print is missing; this test did not run");
         return None;
     }
     let out = Command::new(env!("CARGO_BIN_EXE_sgreg-firmware-sim"))
@@ -39,7 +41,12 @@ fn firmware_under_qemu_matches_the_host_bit_for_bit_and_reports_its_cost() {
     }
     let sum: u64 = ["setup", "receive", "encode", "match", "pose"].iter().map(|n| stage(n)).sum();
     assert_eq!(stage("total"), sum);
-    // The sample office registers: its pose is yaw 0.7 rad, t = (2.0, -3.0, 0.1) m.
+    // Both scenes ran and equal the host; the top level is the 40-node office floor.
+    let scenes = report["scenes"].as_array().expect("scenes");
+    assert_eq!(scenes.len(), 2, "{report:#}");
+    assert!(scenes.iter().all(|s| s["equals_host"] == true), "{report:#}");
+    assert_eq!((report["scene"].as_str(), report["nodes"].as_u64()), (Some("floor"), Some(40)));
+    // The office floor registers: its pose is yaw 0.7 rad, t = (2.0, -3.0, 0.1) m.
     let t = &report["transform"];
     let x = t[0][3].as_f64().unwrap();
     assert!((x - 2.0).abs() < 0.1, "{report:#}");

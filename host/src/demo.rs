@@ -95,7 +95,7 @@ pub fn run() -> Result<DemoReport> {
     let src: SceneGraph<NODES> = relabel(&office_source()?, names).context("source view")?;
     let reference: SceneGraph<NODES> =
         relabel(&office_reference()?, names).context("reference view")?;
-    // ≈ 200 KB of buffers: on the heap here, in a `static` on firmware.
+    // ≈ 96 KB of buffers: on the heap here, in a `static` on firmware.
     let mut workspace = Box::new(CoarseWorkspace::<NODES, MATCHES>::new());
     let config = CoarseConfig::default();
     let coarse = |e| anyhow::anyhow!("coarse registration failed: {e}");

@@ -7,7 +7,7 @@ use super::{CoarseConfig, CoarseError, CoarseResult};
 use crate::encode::{EncoderScratch, Feature, NodeFeatures, encode_into};
 use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{Match, ScoreMatrix};
-use crate::pose::{Correspondences, gnc_tls};
+use crate::pose::{Correspondences, GncResult, gnc_tls};
 
 /// The encoder scratch of a workspace (the published K triplets per node).
 pub(crate) type Encoder<const N: usize> =
@@ -105,6 +105,8 @@ pub(crate) struct PoseBuffers<const N: usize, const M: usize> {
     ref_centers: [Point3<f32>; M],
     weights: [f32; M],
     inliers: [bool; M],
+    /// Matches of the last solve.
+    solved: usize,
 }
 
 impl<const N: usize, const M: usize> PoseBuffers<N, M> {
@@ -115,26 +117,45 @@ impl<const N: usize, const M: usize> PoseBuffers<N, M> {
             ref_centers: [Point3::new(0.0, 0.0, 0.0); M],
             weights: [0.0; M],
             inliers: [false; M],
+            solved: 0,
         }
     }
 
     /// GNC-TLS on the centers of `matches`: `src(i)` and `reference(j)` are the centers of the
-    /// nodes a match names (a missing one keeps the slot's previous value).
+    /// nodes a match names (a missing one keeps the slot's previous value). Which matches are
+    /// inliers is then [`Self::inliers`].
     pub(crate) fn solve(
+        &mut self,
+        matches: &[Match],
+        src: impl Fn(usize) -> Option<Point3<f32>>,
+        reference: impl Fn(usize) -> Option<Point3<f32>>,
+        config: &CoarseConfig,
+    ) -> Result<GncResult, CoarseError> {
+        let count = matches.len().min(M);
+        for ((m, p), q) in matches.iter().zip(&mut self.src_centers).zip(&mut self.ref_centers) {
+            *p = src(usize::from(m.src)).unwrap_or(*p);
+            *q = reference(usize::from(m.reference)).unwrap_or(*q);
+        }
+        self.solved = count;
+        let pairs = Correspondences::new(&self.src_centers[..count], &self.ref_centers[..count]);
+        Ok(gnc_tls(&pairs, &config.gnc, &mut self.weights, &mut self.inliers)?)
+    }
+
+    /// Whether each match of the last [`Self::solve`] is a GNC inlier.
+    pub(crate) fn inliers(&self) -> &[bool] {
+        &self.inliers[..self.solved.min(M)]
+    }
+
+    /// [`Self::solve`] as a [`CoarseResult`] that owns its matches.
+    pub(crate) fn solve_owned(
         &mut self,
         matches: heapless::Vec<Match, M>,
         src: impl Fn(usize) -> Option<Point3<f32>>,
         reference: impl Fn(usize) -> Option<Point3<f32>>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
-        let count = matches.len();
-        for ((m, p), q) in matches.iter().zip(&mut self.src_centers).zip(&mut self.ref_centers) {
-            *p = src(usize::from(m.src)).unwrap_or(*p);
-            *q = reference(usize::from(m.reference)).unwrap_or(*q);
-        }
-        let pairs = Correspondences::new(&self.src_centers[..count], &self.ref_centers[..count]);
-        let pose = gnc_tls(&pairs, &config.gnc, &mut self.weights, &mut self.inliers)?;
-        let inliers = self.inliers[..count].iter().copied().collect();
+        let pose = self.solve(&matches, src, reference, config)?;
+        let inliers = self.inliers().iter().copied().collect();
         Ok(CoarseResult { matches, inliers, pose })
     }
 }

@@ -7,11 +7,12 @@
 use nalgebra::Point3;
 
 use super::prepared::{Encoder, PoseBuffers, PreparedGraph};
-use super::{CoarseConfig, CoarseError, CoarseResult};
+use super::{CoarseConfig, CoarseError};
 use crate::encode::{Feature, feature_scores_by};
 use crate::graph::{GraphError, LabelClasses, SceneGraph};
-use crate::matching::{Match, match_nodes};
+use crate::matching::{Match, match_nodes_into};
 use crate::message::RemoteNode;
+use crate::pose::GncResult;
 
 /// Buffers of a registration of an own graph of up to `N` nodes onto up to `N` received
 /// remote nodes, with up to `M` matches.
@@ -22,6 +23,8 @@ pub struct RemoteWorkspace<const N: usize, const M: usize> {
     encoder: Encoder<N>,
     /// Positions in the remote node list of its complete nodes, in match-index order.
     complete: heapless::Vec<u16, N>,
+    /// Node matches of the last [`Self::match_remote`] (kept here, not moved on the stack).
+    matches: heapless::Vec<Match, M>,
 }
 
 impl<const N: usize, const M: usize> Default for RemoteWorkspace<N, M> {
@@ -38,13 +41,15 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
             buffers: PoseBuffers::new(),
             encoder: Encoder::new(),
             complete: heapless::Vec::new(),
+            matches: heapless::Vec::new(),
         }
     }
 
     /// Registers `own` (the source) onto the remote nodes a coarse message delivered (the
     /// reference): [`prepare_own`](Self::prepare_own) on a copy of `own`,
     /// [`encode_own`](Self::encode_own), [`match_remote`](Self::match_remote) and
-    /// [`solve_remote`](Self::solve_remote). Incomplete remote nodes are skipped.
+    /// [`solve_remote`](Self::solve_remote). Incomplete remote nodes are skipped; the matches
+    /// and their inlier flags are then [`Self::matches`] and [`Self::inliers`].
     pub fn register(
         &mut self,
         own: &SceneGraph<N>,
@@ -52,11 +57,11 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
         classes: &LabelClasses,
         model: &sgreg_weights::Model<'_>,
         config: &CoarseConfig,
-    ) -> Result<CoarseResult<M>, CoarseError> {
+    ) -> Result<GncResult, CoarseError> {
         self.own.prepare(own, classes)?;
         self.encode_own(model)?;
-        let matches = self.match_remote(remote, config)?;
-        self.solve_remote(matches, remote, config)
+        self.match_remote(remote, config)?;
+        self.solve_remote(remote, config)
     }
 
     /// The own graph, to be written in place (for example by
@@ -82,12 +87,14 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
     }
 
     /// Dual softmax and mutual top-k between the own features and those of the complete nodes
-    /// of `remote`; a match's reference index counts complete nodes only.
+    /// of `remote` (into [`Self::matches`]; a match's reference index counts complete nodes
+    /// only); the number of matches.
     pub fn match_remote(
         &mut self,
         remote: &[RemoteNode],
         config: &CoarseConfig,
-    ) -> Result<heapless::Vec<Match, M>, CoarseError> {
+    ) -> Result<usize, CoarseError> {
+        self.matches.clear();
         self.complete.clear();
         for (at, _) in remote.iter().enumerate().filter(|(_, n)| n.is_complete()) {
             let at = u16::try_from(at).ok();
@@ -100,17 +107,17 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
             remote.get(usize::from(*complete.get(c)?)).map(|n| &n.feature)
         };
         feature_scores_by(self.own.features(), complete.len(), feature, &mut self.buffers.scores)?;
-        Ok(match_nodes(&mut self.buffers.scores, &config.matching)?)
+        match_nodes_into(&mut self.buffers.scores, &config.matching, &mut self.matches)?;
+        Ok(self.matches.len())
     }
 
-    /// GNC-TLS on the own and remote centers of `matches` (from [`Self::match_remote`] on the
-    /// same `remote`).
+    /// GNC-TLS on the own and remote centers of [`Self::matches`] (`remote` as given to
+    /// [`Self::match_remote`]).
     pub fn solve_remote(
         &mut self,
-        matches: heapless::Vec<Match, M>,
         remote: &[RemoteNode],
         config: &CoarseConfig,
-    ) -> Result<CoarseResult<M>, CoarseError> {
+    ) -> Result<GncResult, CoarseError> {
         let own = self.own.graph().nodes();
         let complete = &self.complete;
         let reference = |j: usize| {
@@ -118,6 +125,16 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
             Some(Point3::new(x, y, z))
         };
         let src = |i: usize| own.get(i).map(|n| n.center);
-        self.buffers.solve(matches, src, reference, config)
+        self.buffers.solve(&self.matches, src, reference, config)
+    }
+
+    /// Node matches of the last [`Self::match_remote`]: own node index, complete-remote index.
+    pub fn matches(&self) -> &[Match] {
+        &self.matches
+    }
+
+    /// Whether each of [`Self::matches`] is an inlier of the last [`Self::solve_remote`].
+    pub fn inliers(&self) -> &[bool] {
+        self.buffers.inliers()
     }
 }

@@ -124,7 +124,7 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     ) -> Result<CoarseResult<M>, CoarseError> {
         let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
         let center = |nodes: &[crate::graph::Node], i: usize| nodes.get(i).map(|n| n.center);
-        self.buffers.solve(matches, |i| center(src, i), |j| center(reference, j), config)
+        self.buffers.solve_owned(matches, |i| center(src, i), |j| center(reference, j), config)
     }
 
     /// Edges of `[source, reference]` as prepared.

@@ -10,7 +10,7 @@ pub use descriptor::{DESCRIPTOR_DIM, DescriptorScoreConfig, Descriptors};
 pub use scores::{MatrixError, ScoreMatrix};
 pub use sinkhorn::{SinkhornConfig, log_sinkhorn, sinkhorn_assignment};
 pub use softmax::dual_softmax;
-pub use topk::{MAX_K, Match, TopKError, mutual_top_k};
+pub use topk::{MAX_K, Match, TopKError, mutual_top_k, mutual_top_k_into};
 
 /// Node-matching settings (published: mutual top-3 with `A > 0.1`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,4 +35,15 @@ pub fn match_nodes<const R: usize, const C: usize, const M: usize>(
 ) -> Result<heapless::Vec<Match, M>, TopKError> {
     dual_softmax(scores)?;
     mutual_top_k(scores, config.k, config.threshold)
+}
+
+/// [`match_nodes`] into `matches` (cleared first).
+pub fn match_nodes_into<const R: usize, const C: usize, const M: usize>(
+    scores: &mut ScoreMatrix<R, C>,
+    config: &NodeMatchConfig,
+    matches: &mut heapless::Vec<Match, M>,
+) -> Result<(), TopKError> {
+    matches.clear();
+    dual_softmax(scores)?;
+    mutual_top_k_into(scores, config.k, config.threshold, matches)
 }

@@ -65,11 +65,24 @@ pub fn mutual_top_k<const R: usize, const C: usize, const M: usize>(
     k: usize,
     threshold: f32,
 ) -> Result<heapless::Vec<Match, M>, TopKError> {
+    let mut matches = heapless::Vec::new();
+    mutual_top_k_into(assignment, k, threshold, &mut matches)?;
+    Ok(matches)
+}
+
+/// [`mutual_top_k`] into `matches` (cleared first), so a device keeps them in its workspace
+/// instead of moving 1.5 KB through its stack.
+pub fn mutual_top_k_into<const R: usize, const C: usize, const M: usize>(
+    assignment: &ScoreMatrix<R, C>,
+    k: usize,
+    threshold: f32,
+    matches: &mut heapless::Vec<Match, M>,
+) -> Result<(), TopKError> {
+    matches.clear();
     if k == 0 || k > MAX_K {
         return Err(TopKError::InvalidK { k });
     }
     assignment.check_finite()?;
-    let mut matches = heapless::Vec::new();
     for (i, row) in assignment.active_rows().enumerate() {
         let mut best: heapless::Vec<(f32, usize), MAX_K> = heapless::Vec::new();
         for (j, &value) in row.iter().enumerate() {
@@ -88,7 +101,7 @@ pub fn mutual_top_k<const R: usize, const C: usize, const M: usize>(
             }
         }
     }
-    Ok(matches)
+    Ok(())
 }
 
 /// How many rows beat row `i` in column `j` (higher value, or equal value and lower index).
