@@ -22,4 +22,6 @@ pub mod scene;
 pub mod stats;
 pub mod synth;
 pub mod viz;
+#[cfg(feature = "rerun")]
+pub mod viz_rrd;
 pub mod voxel;

@@ -3,7 +3,9 @@
 //! - `.png`: a top-down plot (plotters) with two panels: both maps side by side with their node
 //!   matches, and the source map moved by the estimate onto the reference;
 //! - `.ply`: binary little-endian PLY of both clouds in the reference frame after alignment
-//!   (reference blue, source orange), for any point-cloud viewer.
+//!   (reference blue, source orange), for any point-cloud viewer;
+//! - `.rrd`: a rerun recording (clouds, node boxes, match lines, the aligned source) with the
+//!   `rerun` cargo feature ([`crate::viz_rrd`]).
 //!
 //! Match lines are green when ground truth says the match is right (node IoU ≥ 0.3, the
 //! metrics' rule), red when wrong, blue without ground truth.
@@ -20,10 +22,10 @@ use crate::scene::Scene;
 use crate::voxel::voxel_downsample;
 
 /// Points are thinned to this voxel before drawing, metres.
-const DRAW_VOXEL_M: f32 = 0.05;
+pub(crate) const DRAW_VOXEL_M: f32 = 0.05;
 /// Colours: reference, source, right / wrong / unknown match.
-const REFERENCE_RGB: [u8; 3] = [52, 101, 164];
-const SOURCE_RGB: [u8; 3] = [230, 126, 34];
+pub(crate) const REFERENCE_RGB: [u8; 3] = [52, 101, 164];
+pub(crate) const SOURCE_RGB: [u8; 3] = [230, 126, 34];
 const RIGHT_RGB: [u8; 3] = [46, 160, 67];
 const WRONG_RGB: [u8; 3] = [204, 36, 29];
 const UNKNOWN_RGB: [u8; 3] = [90, 90, 200];
@@ -48,17 +50,21 @@ pub fn write(path: &Path, input: &VizInput<'_>) -> Result<()> {
     match ext.as_deref() {
         Some("png") => write_png(path, input),
         Some("ply") => write_ply(path, input),
+        #[cfg(feature = "rerun")]
+        Some("rrd") => crate::viz_rrd::write_rrd(path, input),
+        #[cfg(not(feature = "rerun"))]
         Some("rrd") => bail!(
-            "{}: rerun recordings are not built into this sgreg; write a .png or .ply",
+            "{}: this sgreg was built without rerun recordings; rebuild with \
+             `cargo build --release -p sgreg-host --features rerun`, or write a .png or .ply",
             path.display()
         ),
-        _ => bail!("{}: --viz writes .png or .ply files", path.display()),
+        _ => bail!("{}: --viz writes .png, .ply or .rrd files", path.display()),
     }
     .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Truth colour of each match: right, wrong, or unknown without ground truth.
-fn match_colours(input: &VizInput<'_>) -> Vec<[u8; 3]> {
+pub(crate) fn match_colours(input: &VizInput<'_>) -> Vec<[u8; 3]> {
     let Some(truth) = input.truth else {
         return vec![UNKNOWN_RGB; input.matches.len()];
     };
@@ -67,7 +73,7 @@ fn match_colours(input: &VizInput<'_>) -> Vec<[u8; 3]> {
     input.matches.iter().map(|m| if right(m) { RIGHT_RGB } else { WRONG_RGB }).collect()
 }
 
-fn moved(t: &Transform64, p: &Point3<f32>) -> Point3<f32> {
+pub(crate) fn moved(t: &Transform64, p: &Point3<f32>) -> Point3<f32> {
     (t * p.cast::<f64>()).cast::<f32>()
 }
 
@@ -86,6 +92,13 @@ fn bounds<'a>(points: impl Iterator<Item = &'a Point3<f32>>) -> [[f32; 2]; 2] {
     b.map(|[lo, hi]| [lo - 0.5, hi + 0.5])
 }
 
+/// The shift that places the source map (as it is) 1 m to the right of the reference in x.
+pub(crate) fn beside_offset(input: &VizInput<'_>) -> nalgebra::Vector3<f32> {
+    let [ref_x, _] = bounds(input.reference.points.iter());
+    let [src_x, _] = bounds(input.src.points.iter());
+    nalgebra::Vector3::new(ref_x[1] - src_x[0] + 1.0, 0.0, 0.0)
+}
+
 fn write_png(path: &Path, input: &VizInput<'_>) -> Result<()> {
     use plotters::prelude::*;
     let text = crate::model::train::register_font();
@@ -98,9 +111,7 @@ fn write_png(path: &Path, input: &VizInput<'_>) -> Result<()> {
     let rgb = |c: [u8; 3]| RGBColor(c[0], c[1], c[2]);
 
     // Left: the source map placed to the right of the reference, 1 m apart, as it is.
-    let [ref_x, _] = bounds(reference.iter());
-    let [src_x, _] = bounds(source.iter());
-    let shift = nalgebra::Vector3::new(ref_x[1] - src_x[0] + 1.0, 0.0, 0.0);
+    let shift = beside_offset(input);
     let placed: Vec<Point3<f32>> = source.iter().map(|p| p + shift).collect();
     let [x, y] = bounds(reference.iter().chain(&placed));
     let mut builder = ChartBuilder::on(&left);

@@ -55,7 +55,7 @@ fn only_the_matched_reference_nodes_points_cross_the_link() {
 }
 
 #[test]
-fn viz_writes_a_png_and_a_ply_and_refuses_other_formats() {
+fn viz_writes_a_png_a_ply_and_an_rrd_and_refuses_other_formats() {
     use sgreg_host::viz::{VizInput, write};
     let learned = LearnedModel::shipped().unwrap();
     let p = &generate(&SynthConfig { seed: 4243, pairs: 1, ..Default::default() })[0];
@@ -87,6 +87,16 @@ fn viz_writes_a_png_and_a_ply_and_refuses_other_formats() {
     assert!(vertices > 100);
     assert_eq!(bytes.len() - end, vertices * 15, "x, y, z f32 and r, g, b u8 per vertex");
     let err = write(&dir.join("pair.svg"), &input).unwrap_err();
-    assert!(format!("{err:#}").contains(".png or .ply"), "{err:#}");
+    assert!(format!("{err:#}").contains(".png, .ply or .rrd"), "{err:#}");
+    // A rerun recording with the `rerun` feature; without it, an error that says how to get it.
+    let rrd = dir.join("pair.rrd");
+    if cfg!(feature = "rerun") {
+        write(&rrd, &input).unwrap();
+        let bytes = std::fs::read(&rrd).unwrap();
+        assert!(bytes.len() > 10_000 && bytes.starts_with(b"RR"), "{} B", bytes.len());
+    } else {
+        let err = write(&rrd, &input).unwrap_err();
+        assert!(format!("{err:#}").contains("--features rerun"), "{err:#}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
