@@ -42,7 +42,7 @@ macro_rules! scene {
     };
 }
 
-/// The sample office: 25 own nodes against 23 received.
+/// The sample office: 24 own nodes (ceilings dropped) against 23 received.
 pub const OFFICE: Scene = scene!("office");
 /// The office floor (office + east wing): 40 own nodes against 40 received, the size the
 /// device budgets are stated for.

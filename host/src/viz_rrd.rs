@@ -28,15 +28,16 @@ fn xyz(p: &Point3<f32>) -> [f32; 3] {
     [p.x, p.y, p.z]
 }
 
-/// Logs `scene`'s cloud and node boxes under `root`, every point moved by `place`.
+/// Logs `points` (the scene's thinned cloud) and `scene`'s node boxes under `root`, every point
+/// moved by `place`.
 fn log_scene(
     rec: &rerun::RecordingStream,
     root: &str,
     scene: &Scene,
+    points: &[Point3<f32>],
     colour: [u8; 3],
     place: impl Fn(&Point3<f32>) -> Point3<f32>,
 ) -> Result<()> {
-    let points = voxel_downsample(&scene.points, DRAW_VOXEL_M);
     rec.log(
         format!("{root}/points"),
         &rerun::Points3D::new(points.iter().map(|p| xyz(&place(p))))
@@ -62,8 +63,10 @@ pub fn write_rrd(path: &Path, input: &VizInput<'_>) -> Result<()> {
         .save(path)
         .with_context(|| format!("opening {}", path.display()))?;
     let shift = beside_offset(input);
-    log_scene(&rec, "reference", input.reference, REFERENCE_RGB, |p| *p)?;
-    log_scene(&rec, "source", input.src, SOURCE_RGB, |p| p + shift)?;
+    let reference = voxel_downsample(&input.reference.points, DRAW_VOXEL_M);
+    let source = voxel_downsample(&input.src.points, DRAW_VOXEL_M);
+    log_scene(&rec, "reference", input.reference, &reference, REFERENCE_RGB, |p| *p)?;
+    log_scene(&rec, "source", input.src, &source, SOURCE_RGB, |p| p + shift)?;
     let colours = match_colours(input);
     rec.log(
         "matches",
@@ -73,7 +76,6 @@ pub fn write_rrd(path: &Path, input: &VizInput<'_>) -> Result<()> {
         .with_colors(colours.iter().map(|c| rgb(*c))),
     )?;
     if let Some(t) = &input.estimate {
-        let source = voxel_downsample(&input.src.points, DRAW_VOXEL_M);
         rec.log(
             "aligned/points",
             &rerun::Points3D::new(source.iter().map(|p| xyz(&moved(t, p))))

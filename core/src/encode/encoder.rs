@@ -80,8 +80,9 @@ pub fn check_dims(model: &Model<'_>) -> Result<(), EncodeError> {
 
 /// Neighbour terms kept between anchors: a node's `TRIJ·x⁰ + bias` or `TRIK·x⁰` is needed by
 /// every anchor it neighbours, and recomputing one costs 192 × 64 multiply-adds, but keeping
-/// them for all nodes costs 1.5 KB per node. A small least-recently-used cache keeps the
-/// memory fixed; the values are exact integers, so hits and misses give the same bits.
+/// them for all nodes costs 1.5 KB per node. A small cache (Belady replacement: the anchors to
+/// come are known) keeps the memory fixed; the values are exact integers, so hits and misses
+/// give the same bits.
 pub const NEIGHBOUR_CACHE: usize = 8;
 
 /// Buffers of one encoding of a graph of up to `N` nodes with up to `K` triplets per node
@@ -185,20 +186,12 @@ impl NeighbourCache {
                     }
                 }
                 self.keys[entry] = (node, side);
-                let terms = &mut self.terms[entry];
-                match side {
-                    Side::First => {
-                        let layer = model.layer(LayerId::TriJ);
-                        for (c, t) in terms.iter_mut().enumerate() {
-                            *t = layer.bias(c).wrapping_add(dot_i8(layer.row(c), x0));
-                        }
-                    }
-                    Side::Second => {
-                        let layer = model.layer(LayerId::TriK);
-                        for (c, t) in terms.iter_mut().enumerate() {
-                            *t = dot_i8(layer.row(c), x0);
-                        }
-                    }
+                // The bias is added once per triplet: with the first neighbour's term.
+                let layer =
+                    model.layer(if side == Side::First { LayerId::TriJ } else { LayerId::TriK });
+                for (c, t) in self.terms[entry].iter_mut().enumerate() {
+                    let bias = if side == Side::First { layer.bias(c) } else { 0 };
+                    *t = bias.wrapping_add(dot_i8(layer.row(c), x0));
                 }
                 entry
             }
@@ -211,8 +204,6 @@ impl NeighbourCache {
 /// The quantized geometric inputs of the current anchor's triplets.
 #[derive(Debug, Clone)]
 struct AnchorGeometry<const K: usize> {
-    /// `(j, k)` of each triplet.
-    ends: [(usize, usize); K],
     /// i16 `g(cos_xy)` of each triplet.
     cos: [[i16; PER_SCALAR]; K],
     /// Distinct first neighbours with their i16 `g(d_ij)`.
@@ -228,7 +219,6 @@ struct AnchorGeometry<const K: usize> {
 impl<const K: usize> AnchorGeometry<K> {
     const fn new() -> Self {
         Self {
-            ends: [(0, 0); K],
             cos: [[0; PER_SCALAR]; K],
             first: [(0, [0; PER_SCALAR]); K],
             second: [(0, [0; PER_SCALAR]); K],
@@ -389,7 +379,6 @@ fn attend<const N: usize, const K: usize>(
     for (at, t) in own.iter().take(count).enumerate() {
         let (j, k) = (usize::from(t.j), usize::from(t.k));
         let shape = t.geometry(graph, i).ok_or(EncodeError::TripletsMismatch)?;
-        geometry.ends[at] = (j, k);
         geometry.cos[at] = quantized_embedding(shape.cos_xy, g_unit);
         geometry.slot_j[at] = slot_of(j, shape.d_ij, g_unit, &mut geometry.first, &mut distinct_j);
         geometry.slot_k[at] = slot_of(k, shape.d_ik, g_unit, &mut geometry.second, &mut distinct_k);
@@ -441,10 +430,10 @@ fn attend<const N: usize, const K: usize>(
     }
     // The accumulators as f32 at their channel's scale (the three blocks share it).
     let tri_j = model.layer(LayerId::TriJ);
-    for slot in scratch.qkv.iter_mut().take(count) {
-        for (c, value) in slot.iter_mut().enumerate() {
-            let unit = model.dims.x0_scale * tri_j.weight_scale(c);
-            *value = ((*value as i32) as f32 * unit).to_bits();
+    for c in 0..3 * QKV {
+        let unit = model.dims.x0_scale * tri_j.weight_scale(c);
+        for slot in scratch.qkv.iter_mut().take(count) {
+            slot[c] = ((slot[c] as i32) as f32 * unit).to_bits();
         }
     }
     let mut message = [0i16; QKV];
@@ -484,8 +473,8 @@ fn attend<const N: usize, const K: usize>(
     Ok(message)
 }
 
-/// `Σ a_i · b_i` of two f32 vectors (as bits) in 8 fixed partial sums (vectorises, same bits on every
-/// platform: the summation order does not depend on the target).
+/// `Σ a_i · b_i` of two f32 vectors (as bits) in 8 fixed partial sums (vectorises, same bits
+/// on every platform: the summation order does not depend on the target).
 #[inline]
 fn dot_f32_bits(a: &[u32], b: &[u32]) -> f32 {
     let mut lanes = [0.0f32; 8];

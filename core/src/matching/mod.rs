@@ -33,8 +33,9 @@ pub fn match_nodes<const R: usize, const C: usize, const M: usize>(
     scores: &mut ScoreMatrix<R, C>,
     config: &NodeMatchConfig,
 ) -> Result<heapless::Vec<Match, M>, TopKError> {
-    dual_softmax(scores)?;
-    mutual_top_k(scores, config.k, config.threshold)
+    let mut matches = heapless::Vec::new();
+    match_nodes_into(scores, config, &mut matches)?;
+    Ok(matches)
 }
 
 /// [`match_nodes`] into `matches` (cleared first).
