@@ -45,3 +45,34 @@ fn registration_is_bit_for_bit_repeatable() {
     let (b, _) = run();
     assert_eq!(a, b);
 }
+
+#[test]
+fn center_bounds_grow_with_the_box_disagreement_and_ignore_a_yaw_swap() {
+    use sgreg_core::coarse::{CenterBounds, LOOSEST_BOUND_M};
+    let rule = CenterBounds::default();
+    // Same box, or the same box with length and width swapped: the base bound.
+    assert_eq!(rule.bound([0.8, 0.5, 0.7], [0.8, 0.5, 0.7]), rule.base_m);
+    assert_eq!(rule.bound([0.8, 0.5, 0.7], [0.5, 0.8, 0.7]), rule.base_m);
+    // A table cut by one map's edge: 1.8 m long in one map, 1.2 m in the other.
+    let cut = rule.bound([1.8, 1.0, 0.8], [1.2, 1.0, 0.8]);
+    assert!((cut - (rule.base_m + rule.per_extent_gap * 0.6)).abs() < 1e-5, "{cut}");
+    // Sides are sorted before they are compared: 0.9 × 1.0 is 1.0 × 0.9.
+    let sorted = rule.bound([1.8, 1.0, 0.8], [0.9, 1.0, 0.8]);
+    let gap = (0.8f32 * 0.8 + 0.1 * 0.1).sqrt();
+    assert!((sorted - (rule.base_m + rule.per_extent_gap * gap)).abs() < 1e-5, "{sorted}");
+    assert_eq!(rule.bound([f32::NAN, 1.0, 1.0], [1.0, 1.0, 1.0]), LOOSEST_BOUND_M);
+    assert_eq!(rule.bound([1e30, 1.0, 1.0], [1.0, 1.0, 1.0]), LOOSEST_BOUND_M);
+}
+
+#[test]
+fn without_center_bounds_the_published_single_bound_is_used() {
+    let classes = LabelClasses::from_vocabulary(&OFFICE_LABELS, &ClassNames::DEFAULT);
+    let (src, reference): (SceneGraph<64>, SceneGraph<64>) =
+        (office_source().unwrap(), office_reference().unwrap());
+    let mut workspace = Box::new(CoarseWorkspace::<64, 192>::new());
+    let published = CoarseConfig { center_bounds: None, ..CoarseConfig::default() };
+    let result = workspace.register(&src, &reference, &classes, &published).unwrap();
+    let truth = office_t_ref_src();
+    assert!(rotation_error_deg(&result.pose.transform, &truth) < 2.0);
+    assert!(translation_error_m(&result.pose.transform, &truth) < 0.2);
+}

@@ -36,7 +36,7 @@ fn map(n: usize, seed: u64) -> (Vec<Node>, Vec<Feature>) {
             id: i as u16 * 3 + 1,
             label: (i % 7) as u16,
             center: Point3::new(rng.unit() * 12.0 - 6.0, rng.unit() * 9.0, rng.unit() * 2.5),
-            extent: Vector3::new(0.5, 0.5, 0.5),
+            extent: Vector3::new(rng.unit() * 12.0, rng.unit() * 3.0, rng.unit() * 2.0),
             covariance: None,
         })
         .collect();
@@ -88,31 +88,35 @@ fn every_profile_round_trips_every_node_signed_or_not() {
                 assert!((got.feature.scale - feature.scale).abs() <= feature.scale * 1e-3);
                 let c = [node.center.x, node.center.y, node.center.z];
                 assert!(got.center.iter().zip(c).all(|(a, b)| (a - b).abs() <= 0.005));
+                // Box sides to 4 cm, saturating at 10.2 m.
+                let e = [node.extent.x, node.extent.y, node.extent.z].map(|e| e.min(10.2));
+                assert!(got.extent.iter().zip(e).all(|(a, b)| (a - b).abs() <= 0.02), "{e:?}");
             }
         }
     }
 }
 
 #[test]
-fn a_250_byte_frame_carries_one_node_in_150_bytes_and_udp_ten() {
+fn a_250_byte_frame_carries_one_node_in_153_bytes_and_udp_ten() {
     let (nodes, features) = map(50, 2);
     let mut sender = CoarseSender::<64>::new(SenderConfig::new(1, WEIGHTS));
     let frames = send(&mut sender, &nodes, &features, ESP_NOW_V1, None);
     assert_eq!(frames.len(), 50);
     for (frame, node) in frames.iter().zip(&nodes) {
         // Ids below 128 are one varint byte, the rest two.
-        assert_eq!(frame.len(), if node.id < 128 { 149 } else { 150 });
+        assert_eq!(frame.len(), if node.id < 128 { 152 } else { 153 });
     }
     let (nodes, features) = (&nodes[..40], &features[..40]);
     let mut sender = CoarseSender::<64>::new(SenderConfig::new(1, WEIGHTS));
     let frames = send(&mut sender, nodes, features, UDP, None);
     assert_eq!(frames.len(), 4);
     let bytes: usize = frames.iter().map(Vec::len).sum();
-    assert!(bytes as f64 / 40.0 <= 141.0, "{bytes} B");
-    // Small links split features: 64-dim halves on TUNNEL and 802.15.4 (signed too), quarters
-    // below 76 B.
-    assert_eq!(MAVLINK_TUNNEL.parts(false), 2);
-    assert_eq!(IEEE_802_15_4.parts(true), 2);
+    assert!(bytes as f64 / 40.0 <= 144.0, "{bytes} B");
+    // Small links split features: 64-dim halves on TUNNEL (signed too) and 802.15.4, quarters
+    // on signed 802.15.4 (a signed half is 102 B) and below 76 B.
+    assert_eq!(MAVLINK_TUNNEL.parts(true), 2);
+    assert_eq!(IEEE_802_15_4.parts(false), 2);
+    assert_eq!(IEEE_802_15_4.parts(true), 4);
     assert_eq!(TINY.parts(false), 4);
 }
 

@@ -177,3 +177,63 @@ fn mahalanobis_forgives_error_along_an_elongated_object() {
     gnc_tls(&pairs, &maha, &mut w, &mut inl).unwrap();
     assert!(inl.iter().all(|&b| b));
 }
+
+/// Eight exact pairs plus four whose centers moved by 0.3–0.6 m (partially seen objects): with
+/// one 0.5 m bound GNC keeps the shifted ones and is pulled off; with per-pair bounds that
+/// give the shifted pairs room (their boxes disagree) and the exact ones 0.1 m, it is not.
+#[test]
+fn per_pair_bounds_keep_loose_pairs_from_pulling_the_pose() {
+    let t = sgreg_core::pose::Transform::from_parts(
+        nalgebra::Translation3::new(1.0, -2.0, 0.1),
+        sgreg_core::pose::yaw_rotation(0.4),
+    );
+    let src: Vec<Point3<f32>> = (0..12)
+        .map(|i| {
+            let a = i as f32 * 0.52;
+            Point3::new(3.0 * libm::cosf(a), 2.0 * libm::sinf(a), 0.3 * (i % 3) as f32)
+        })
+        .collect();
+    let mut reference = apply(&t, &src);
+    for (i, q) in reference.iter_mut().enumerate().skip(8) {
+        *q += sgreg_core::Vector3::new(0.3 + 0.1 * (i - 8) as f32, 0.2, 0.0);
+    }
+    let config = GncConfig::default();
+    let (mut w, mut inl) = ([0.0; 12], [false; 12]);
+    let plain =
+        gnc_tls(&Correspondences::new(&src, &reference), &config, &mut w, &mut inl).unwrap();
+    let bounds = [[0.1; 8].as_slice(), &[1.2; 4]].concat();
+    let pairs = Correspondences::new(&src, &reference).with_bounds(&bounds);
+    let bounded = gnc_tls(&pairs, &config, &mut w, &mut inl).unwrap();
+    let (plain_rte, bounded_rte) =
+        (translation_error_m(&plain.transform, &t), translation_error_m(&bounded.transform, &t));
+    assert!(plain_rte > 0.1, "one 0.5 m bound: {plain_rte}");
+    assert!(bounded_rte < 0.02, "per-pair bounds: {bounded_rte}");
+    assert!(inl.iter().all(|&b| b), "the loose pairs are within their bounds: {inl:?}");
+    // The reported weights are GNC weights in [0, 1], not the bound-scaled solve weights.
+    assert!(w.iter().all(|&x| (0.0..=1.0).contains(&x)), "{w:?}");
+}
+
+#[test]
+fn per_pair_bounds_are_checked() {
+    let src = [Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)];
+    let config = GncConfig::default();
+    let (mut w, mut inl) = ([0.0; 3], [false; 3]);
+    let short = Correspondences::new(&src, &src).with_bounds(&[0.1, 0.1]);
+    assert_eq!(
+        gnc_tls(&short, &config, &mut w, &mut inl),
+        Err(PoseError::LengthMismatch { src: 3, reference: 2 })
+    );
+    for bad in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        let bounds = [0.1, bad, 0.1];
+        let pairs = Correspondences::new(&src, &src).with_bounds(&bounds);
+        assert_eq!(
+            gnc_tls(&pairs, &config, &mut w, &mut inl),
+            Err(PoseError::NonFinite { index: 1 })
+        );
+    }
+    // Equal bounds give the same pose as none: only their ratios to c̄ weigh.
+    let moved: Vec<_> = src.iter().map(|p| p + sgreg_core::Vector3::new(0.5, 0.2, 0.0)).collect();
+    let none = gnc_tls(&Correspondences::new(&src, &moved), &config, &mut w, &mut inl).unwrap();
+    let equal = Correspondences::new(&src, &moved).with_bounds(&[0.5; 3]);
+    assert_eq!(gnc_tls(&equal, &config, &mut w, &mut inl).unwrap().transform, none.transform);
+}

@@ -16,14 +16,20 @@ use crate::scene::Scene;
 pub const NODES: usize = 64;
 /// Match capacity: mutual top-3.
 pub const MATCHES: usize = 3 * NODES;
-/// GNC inliers needed to accept a registration.
-pub const ACCEPT_MIN_INLIERS: usize = 5;
-/// Share of the correspondences given to GNC that it must keep to accept a registration.
+/// A match is *tight* when its boxes agree so well that its center bound
+/// ([`sgreg_core::coarse::CenterBounds`]) is at most this, metres (extents within 5 cm).
+pub const ACCEPT_TIGHT_BOUND_M: f32 = 0.2;
+/// Tight GNC inliers needed to accept a registration whose matches carry center bounds.
 ///
-/// Chosen on the training scenes (scene0000–0003) and 40 unseen synthetic pairs, never on the
-/// validation scenes: with 5 inliers and 80 % kept, none of the 39 registrations accepted
-/// there failed. Coarse poses from a few partially seen objects are often 0.2–0.5 m off; this
-/// rule declines them (a user then asks for dense refinement) instead of trusting them.
+/// Chosen on the training scenes (scene0000–0003), never on the validation scenes: every
+/// training registration with ≥ 4 tight inliers succeeded (the wrong ones had ≤ 3, mostly
+/// 0–1: a wrong pose is held up by large, partially seen objects whose loose bounds admit it).
+pub const ACCEPT_MIN_TIGHT_INLIERS: usize = 4;
+/// GNC inliers needed to accept a registration without center bounds (the label-only
+/// baseline, one 0.5 m bound for all).
+pub const ACCEPT_MIN_INLIERS: usize = 5;
+/// Share of the correspondences given to GNC that it must keep to accept a registration
+/// without center bounds.
 pub const ACCEPT_MIN_INLIER_RATIO: f32 = 0.8;
 
 /// The workspace of one registration (≈ 100 KB, reuse it across pairs).
@@ -42,6 +48,8 @@ pub struct NodeMatch {
     pub ref_center: Point3<f32>,
     /// Dual-softmax confidence.
     pub confidence: f32,
+    /// The match's noise bound from the two boxes, metres (`None`: GNC's one bound).
+    pub bound_m: Option<f32>,
     /// Kept by GNC (false when no pose was found).
     pub inlier: bool,
 }
@@ -58,12 +66,39 @@ pub struct Registration {
 }
 
 impl Registration {
-    /// The system trusts its estimate: a pose with at least [`ACCEPT_MIN_INLIERS`] inliers that
-    /// are at least [`ACCEPT_MIN_INLIER_RATIO`] of GNC's input.
+    /// GNC inliers whose bound is at most [`ACCEPT_TIGHT_BOUND_M`].
+    pub fn tight_inliers(&self) -> usize {
+        let tight = |m: &&NodeMatch| m.bound_m.is_some_and(|b| b <= ACCEPT_TIGHT_BOUND_M);
+        self.matches.iter().filter(|m| m.inlier).filter(tight).count()
+    }
+
+    /// The system trusts its estimate: with center bounds, a pose with at least
+    /// [`ACCEPT_MIN_TIGHT_INLIERS`] tight inliers; without, at least [`ACCEPT_MIN_INLIERS`]
+    /// inliers that are at least [`ACCEPT_MIN_INLIER_RATIO`] of GNC's input.
     pub fn accepted(&self) -> bool {
-        self.pose.as_ref().is_ok_and(|p| {
-            p.inlier_count >= ACCEPT_MIN_INLIERS && p.inlier_ratio >= ACCEPT_MIN_INLIER_RATIO
-        })
+        let Ok(pose) = &self.pose else { return false };
+        if self.matches.iter().any(|m| m.bound_m.is_some()) {
+            self.tight_inliers() >= ACCEPT_MIN_TIGHT_INLIERS
+        } else {
+            pose.inlier_count >= ACCEPT_MIN_INLIERS && pose.inlier_ratio >= ACCEPT_MIN_INLIER_RATIO
+        }
+    }
+
+    /// Why [`Self::accepted`] decided as it did, for a person.
+    pub fn verdict(&self) -> String {
+        let bounded = self.matches.iter().any(|m| m.bound_m.is_some());
+        match (self.accepted(), bounded) {
+            (true, true) => format!("accepted ({} tight inliers)", self.tight_inliers()),
+            (true, false) => "accepted".to_owned(),
+            (false, true) => format!(
+                "not accepted ({} tight inliers, needs ≥ {ACCEPT_MIN_TIGHT_INLIERS}: inlier matches whose boxes agree within {ACCEPT_TIGHT_BOUND_M} m of bound)",
+                self.tight_inliers()
+            ),
+            (false, false) => format!(
+                "not accepted (needs ≥ {ACCEPT_MIN_INLIERS} GNC inliers and ≥ {:.0} % of GNC's input kept)",
+                100.0 * ACCEPT_MIN_INLIER_RATIO
+            ),
+        }
     }
 }
 
@@ -119,7 +154,7 @@ pub fn register(
 }
 
 /// Label-equality candidates pruned by an exact maximum clique on centers, then GNC-TLS on the
-/// clique (noise bound 0.5 m, 4-DoF).
+/// clique (4-DoF) with the same per-match center bounds as the learned path.
 pub fn register_label_clique(src: &Scene, reference: &Scene) -> Registration {
     use crate::robust::{compatibility_graph, max_clique};
     use sgreg_core::pose::{Correspondences, GncConfig, gnc_tls};
@@ -142,29 +177,42 @@ pub fn register_label_clique(src: &Scene, reference: &Scene) -> Registration {
     let match_ms = ms(t_match);
     let t_pose = Instant::now();
     let (cp, cq): (Vec<_>, Vec<_>) = clique.iter().map(|&i| (ps[i], qs[i])).unzip();
+    let rule = CoarseConfig::default().center_bounds.unwrap_or_default();
+    let bounds: Vec<f32> = clique
+        .iter()
+        .map(|&i| rule.bound(candidates[i].0.extent.into(), candidates[i].1.extent.into()))
+        .collect();
     let (mut weights, mut inliers) = (vec![0.0; cp.len()], vec![false; cp.len()]);
-    let pose =
-        gnc_tls(&Correspondences::new(&cp, &cq), &GncConfig::default(), &mut weights, &mut inliers)
-            .map_err(sgreg_core::coarse::CoarseError::Pose);
+    let pairs = Correspondences::new(&cp, &cq).with_bounds(&bounds);
+    let pose = gnc_tls(&pairs, &GncConfig::default(), &mut weights, &mut inliers)
+        .map_err(sgreg_core::coarse::CoarseError::Pose);
     let pose_ms = ms(t_pose);
     let matches = clique
         .iter()
         .zip(&inliers)
-        .map(|(&i, &inlier)| NodeMatch {
+        .zip(&bounds)
+        .map(|((&i, &inlier), &bound)| NodeMatch {
             src_id: candidates[i].0.id,
             ref_id: candidates[i].1.id,
             src_center: ps[i],
             ref_center: qs[i],
             confidence: 1.0,
+            bound_m: Some(bound),
             inlier: inlier && pose.is_ok(),
         })
         .collect();
     Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] }
 }
 
-/// The core's matches (node indices of the prepared graphs) as matches between node ids.
-fn node_matches(workspace: &Workspace, found: &[sgreg_core::matching::Match]) -> Vec<NodeMatch> {
+/// The core's matches (node indices of the prepared graphs) as matches between node ids, with
+/// the bounds `config` gives them.
+fn node_matches(
+    workspace: &Workspace,
+    found: &[sgreg_core::matching::Match],
+    config: &CoarseConfig,
+) -> Vec<NodeMatch> {
     let [g_src, g_ref] = workspace.graphs();
+    let extent = |n: &sgreg_core::graph::Node| [n.extent.x, n.extent.y, n.extent.z];
     found
         .iter()
         .filter_map(|m| {
@@ -178,6 +226,7 @@ fn node_matches(workspace: &Workspace, found: &[sgreg_core::matching::Match]) ->
                 src_center: a.center,
                 ref_center: b.center,
                 confidence: m.confidence,
+                bound_m: config.center_bounds.map(|rule| rule.bound(extent(a), extent(b))),
                 inlier: false,
             })
         })
@@ -204,7 +253,7 @@ pub fn register_coarse(
     let found =
         workspace.match_nodes(&config).map_err(|e| anyhow::anyhow!("matching nodes: {e}"))?;
     let match_ms = ms(t_match);
-    let mut matches = node_matches(workspace, &found);
+    let mut matches = node_matches(workspace, &found, &config);
 
     let t_pose = Instant::now();
     let solved = workspace.solve(found, &config);
@@ -244,7 +293,7 @@ pub fn register_learned(
         .match_nodes_learned(&learned.model, &config)
         .map_err(|e| anyhow::anyhow!("matching nodes: {e}"))?;
     let match_ms = ms(t_match);
-    let mut matches = node_matches(workspace, &found);
+    let mut matches = node_matches(workspace, &found, &config);
 
     let t_pose = Instant::now();
     let ps: Vec<Point3<f32>> = matches.iter().map(|m| m.src_center).collect();
@@ -265,4 +314,54 @@ pub fn register_learned(
         r.pose
     });
     Ok(Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn registration(bounds: &[Option<f32>], inliers: usize) -> Registration {
+        let matches = bounds
+            .iter()
+            .enumerate()
+            .map(|(i, &bound_m)| NodeMatch {
+                src_id: i as u16,
+                ref_id: i as u16,
+                src_center: Point3::origin(),
+                ref_center: Point3::origin(),
+                confidence: 1.0,
+                bound_m,
+                inlier: i < inliers,
+            })
+            .collect();
+        let pose = GncResult {
+            transform: sgreg_core::pose::Transform::identity(),
+            inlier_count: inliers,
+            inlier_ratio: inliers as f32 / bounds.len() as f32,
+            iterations: 0,
+            converged: true,
+        };
+        Registration { matches, pose: Ok(pose), stage_ms: [0.0; 3] }
+    }
+
+    #[test]
+    fn bounded_registrations_are_accepted_on_tight_inliers_only() {
+        // Six inliers, but only three with boxes that agree: not enough.
+        let loose = [Some(0.1), Some(0.15), Some(0.2), Some(0.9), Some(1.5), Some(2.0)];
+        let r = registration(&loose, 6);
+        assert_eq!(r.tight_inliers(), 3);
+        assert!(!r.accepted(), "{}", r.verdict());
+        // Four tight inliers among eight matches.
+        let tight = [Some(0.1); 8];
+        let r = registration(&tight, 4);
+        assert!(r.accepted(), "{}", r.verdict());
+        assert!(r.verdict().contains("4 tight inliers"));
+    }
+
+    #[test]
+    fn unbounded_registrations_keep_the_inlier_count_and_ratio_rule() {
+        assert!(registration(&[None; 6], 5).accepted());
+        assert!(!registration(&[None; 6], 4).accepted());
+        assert!(!registration(&[None; 8], 5).accepted(), "5 of 8 is below 80 %");
+    }
 }

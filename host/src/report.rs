@@ -72,11 +72,7 @@ pub fn registration(
             json["error"] = e.to_string().into();
         }
     }
-    let verdict = if registration.accepted() {
-        "accepted"
-    } else {
-        "not accepted (needs ≥ 5 GNC inliers and ≥ 80 % of GNC's input kept)"
-    };
+    let verdict = registration.verdict();
     let _ = writeln!(text, "registration {verdict}");
     Report { text, json }
 }

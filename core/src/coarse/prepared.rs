@@ -103,6 +103,8 @@ pub(crate) struct PoseBuffers<const N: usize, const M: usize> {
     pub(crate) scores: ScoreMatrix<N, N>,
     src_centers: [Point3<f32>; M],
     ref_centers: [Point3<f32>; M],
+    /// Per-match noise bounds, metres (when the config asks for them).
+    bounds: [f32; M],
     weights: [f32; M],
     inliers: [bool; M],
     /// Matches of the last solve.
@@ -115,29 +117,40 @@ impl<const N: usize, const M: usize> PoseBuffers<N, M> {
             scores: ScoreMatrix::new(),
             src_centers: [Point3::new(0.0, 0.0, 0.0); M],
             ref_centers: [Point3::new(0.0, 0.0, 0.0); M],
+            bounds: [0.0; M],
             weights: [0.0; M],
             inliers: [false; M],
             solved: 0,
         }
     }
 
-    /// GNC-TLS on the centers of `matches`: `src(i)` and `reference(j)` are the centers of the
-    /// nodes a match names (a missing one keeps the slot's previous value). Which matches are
-    /// inliers is then [`Self::inliers`].
+    /// GNC-TLS on the centers of `matches`: `src(i)` and `reference(j)` are the center and box
+    /// extent of the nodes a match names (a missing one keeps the slot's previous center and
+    /// gets the loosest bound). Which matches are inliers is then [`Self::inliers`].
     pub(crate) fn solve(
         &mut self,
         matches: &[Match],
-        src: impl Fn(usize) -> Option<Point3<f32>>,
-        reference: impl Fn(usize) -> Option<Point3<f32>>,
+        src: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
+        reference: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
         config: &CoarseConfig,
     ) -> Result<GncResult, CoarseError> {
         let count = matches.len().min(M);
-        for ((m, p), q) in matches.iter().zip(&mut self.src_centers).zip(&mut self.ref_centers) {
-            *p = src(usize::from(m.src)).unwrap_or(*p);
-            *q = reference(usize::from(m.reference)).unwrap_or(*q);
+        let slots = self.src_centers.iter_mut().zip(&mut self.ref_centers).zip(&mut self.bounds);
+        for (m, ((p, q), bound)) in matches.iter().zip(slots) {
+            let (a, b) = (src(usize::from(m.src)), reference(usize::from(m.reference)));
+            *p = a.map_or(*p, |(center, _)| center);
+            *q = b.map_or(*q, |(center, _)| center);
+            *bound = match (config.center_bounds, a.zip(b)) {
+                (Some(rule), Some(((_, ea), (_, eb)))) => rule.bound(ea, eb),
+                _ => super::LOOSEST_BOUND_M,
+            };
         }
         self.solved = count;
         let pairs = Correspondences::new(&self.src_centers[..count], &self.ref_centers[..count]);
+        let pairs = match config.center_bounds {
+            Some(_) => pairs.with_bounds(&self.bounds[..count]),
+            None => pairs,
+        };
         Ok(gnc_tls(&pairs, &config.gnc, &mut self.weights, &mut self.inliers)?)
     }
 
@@ -150,8 +163,8 @@ impl<const N: usize, const M: usize> PoseBuffers<N, M> {
     pub(crate) fn solve_owned(
         &mut self,
         matches: heapless::Vec<Match, M>,
-        src: impl Fn(usize) -> Option<Point3<f32>>,
-        reference: impl Fn(usize) -> Option<Point3<f32>>,
+        src: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
+        reference: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
         let pose = self.solve(&matches, src, reference, config)?;

@@ -121,10 +121,11 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
         let own = self.own.graph().nodes();
         let complete = &self.complete;
         let reference = |j: usize| {
-            let [x, y, z] = remote.get(usize::from(*complete.get(j)?))?.center;
-            Some(Point3::new(x, y, z))
+            let node = remote.get(usize::from(*complete.get(j)?))?;
+            let [x, y, z] = node.center;
+            Some((Point3::new(x, y, z), node.extent))
         };
-        let src = |i: usize| own.get(i).map(|n| n.center);
+        let src = |i: usize| own.get(i).map(|n| (n.center, [n.extent.x, n.extent.y, n.extent.z]));
         self.buffers.solve(&self.matches, src, reference, config)
     }
 

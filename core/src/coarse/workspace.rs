@@ -116,15 +116,18 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
         self.sides.each_ref().map(PreparedGraph::features)
     }
 
-    /// Stage 3: GNC-TLS on the centers of the matched nodes.
+    /// Stage 3: GNC-TLS on the centers of the matched nodes (bounded per match by their boxes
+    /// when [`CoarseConfig::center_bounds`] is set).
     pub fn solve(
         &mut self,
         matches: heapless::Vec<Match, M>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
         let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
-        let center = |nodes: &[crate::graph::Node], i: usize| nodes.get(i).map(|n| n.center);
-        self.buffers.solve_owned(matches, |i| center(src, i), |j| center(reference, j), config)
+        let node = |nodes: &[crate::graph::Node], i: usize| {
+            nodes.get(i).map(|n| (n.center, [n.extent.x, n.extent.y, n.extent.z]))
+        };
+        self.buffers.solve_owned(matches, |i| node(src, i), |j| node(reference, j), config)
     }
 
     /// Edges of `[source, reference]` as prepared.

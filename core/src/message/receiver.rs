@@ -59,6 +59,8 @@ pub struct RemoteNode {
     pub id: u16,
     /// Center in the sender's map frame, metres (1 cm resolution).
     pub center: [f32; 3],
+    /// Box size (length, width, height), metres (4 cm resolution, sides ≥ 10.2 m saturate).
+    pub extent: [f32; 3],
     /// Feature (parts not yet received are zero).
     pub feature: Feature,
     /// Parts the feature was split into.
@@ -195,6 +197,7 @@ impl<const N: usize> RemoteMap<N> {
                     let fresh = RemoteNode {
                         id,
                         center: record.meta.center(),
+                        extent: record.meta.extent(),
                         feature: Feature { values: [0; FEATURE], scale: record.meta.scale() },
                         parts,
                         received: 0,
@@ -221,6 +224,7 @@ impl<const N: usize> RemoteMap<N> {
             }
             node.sequence = sequence;
             node.center = record.meta.center();
+            node.extent = record.meta.extent();
             node.feature.scale = record.meta.scale();
             let start = usize::from(record.index) * record.len;
             if let Some(slot) = node.feature.values.get_mut(start..start + record.len) {

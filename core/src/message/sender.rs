@@ -22,7 +22,8 @@ pub struct SenderConfig {
     pub weights: [u8; 3],
     /// Every this many messages is a full refresh (1: every message is full).
     pub refresh_every: u16,
-    /// A node whose center moved more than this (metres) is resent in a delta.
+    /// A node whose center moved, or whose box size changed, by more than this (metres) is
+    /// resent in a delta.
     pub center_threshold_m: f32,
     /// A node whose feature's cosine to the last sent one is below this is resent.
     pub min_cosine: f32,
@@ -82,6 +83,7 @@ pub struct MessageSummary {
 struct Sent {
     id: u16,
     center: [f32; 3],
+    extent: [f32; 3],
     feature: Feature,
 }
 
@@ -123,12 +125,16 @@ impl<const N: usize> CoarseSender<N> {
 
     fn changed(&self, node: &Node, feature: &Feature) -> bool {
         let center = [node.center.x, node.center.y, node.center.z];
+        let extent = [node.extent.x, node.extent.y, node.extent.z];
+        let distance2 = |a: &[f32; 3], b: &[f32; 3]| -> f32 {
+            (0..3).map(|i| (a[i] - b[i]) * (a[i] - b[i])).sum()
+        };
+        let threshold2 = self.config.center_threshold_m * self.config.center_threshold_m;
         match self.sent.iter().find(|s| s.id == node.id) {
             None => true,
             Some(s) => {
-                let moved: f32 =
-                    (0..3).map(|a| (center[a] - s.center[a]) * (center[a] - s.center[a])).sum();
-                moved > self.config.center_threshold_m * self.config.center_threshold_m
+                distance2(&center, &s.center) > threshold2
+                    || distance2(&extent, &s.extent) > threshold2
                     || cosine(&s.feature, feature) < self.config.min_cosine
                     || (s.feature.scale - feature.scale).abs() > 0.01 * s.feature.scale
             }
@@ -160,8 +166,9 @@ impl<const N: usize> CoarseSender<N> {
         for (i, (node, feature)) in nodes.iter().zip(features).enumerate() {
             if full || self.changed(node, feature) {
                 let center = [node.center.x, node.center.y, node.center.z];
-                let meta =
-                    NodeMeta::new(node.id, center, feature.scale).map_err(SendError::Record)?;
+                let extent = [node.extent.x, node.extent.y, node.extent.z];
+                let meta = NodeMeta::new(node.id, center, extent, feature.scale)
+                    .map_err(SendError::Record)?;
                 chosen.push((meta, i)).map_err(|_| SendError::Capacity)?;
             }
         }
@@ -234,6 +241,7 @@ impl<const N: usize> CoarseSender<N> {
             let entry = Sent {
                 id: meta.id,
                 center: [node.center.x, node.center.y, node.center.z],
+                extent: [node.extent.x, node.extent.y, node.extent.z],
                 feature,
             };
             match self.sent.iter_mut().find(|s| s.id == meta.id) {

@@ -13,7 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::encode::{FEATURE, Feature};
 
 /// Version of the frame layout this module writes and reads (3 bits on the wire).
-pub const FORMAT_VERSION: u8 = 1;
+pub const FORMAT_VERSION: u8 = 2;
 /// The version sits in the top 3 bits of the header's first byte, the flags in the low 5.
 pub const VERSION_SHIFT: u8 = 5;
 
@@ -29,6 +29,8 @@ const PARTS_MASK: u8 = 0b11 << PARTS_SHIFT;
 
 /// Center resolution: one unit is 1 cm, so an i16 spans ±327 m.
 pub const CENTER_UNIT_M: f32 = 0.01;
+/// Box-size resolution: one u8 unit is 4 cm, so a side spans 0–10.2 m (longer sides saturate).
+pub const EXTENT_UNIT_M: f32 = 0.04;
 
 /// `N` raw bytes: serialised as exactly `N` bytes, no length prefix (serde's own arrays stop
 /// at 32 elements, and a postcard byte slice would add a varint length).
@@ -138,7 +140,7 @@ impl FrameHeader {
     }
 }
 
-/// A node's center and feature scale as sent: centimetres and an f16.
+/// A node's center, box size and feature scale as sent: centimetres, 4 cm units and an f16.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodeMeta {
@@ -146,6 +148,9 @@ pub struct NodeMeta {
     pub id: u16,
     /// Center in the sender's map frame, centimetres, three little-endian i16.
     pub center_cm: Bytes<6>,
+    /// Box size (length, width, height), [`EXTENT_UNIT_M`] units, saturating at 255: what
+    /// tells the receiver how far a partially seen object's center may have moved.
+    pub extent: Bytes<3>,
     /// Feature scale (real value of one int8 unit) as little-endian f16 bits.
     pub scale: Bytes<2>,
 }
@@ -156,6 +161,8 @@ pub struct NodeMeta {
 pub enum RecordError {
     /// A center coordinate is not finite or beyond ±327 m.
     CenterOutOfRange,
+    /// A box side is negative or not finite.
+    BadExtent,
     /// The feature scale is not finite and positive, or does not fit an f16.
     BadScale,
 }
@@ -164,6 +171,7 @@ impl fmt::Display for RecordError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::CenterOutOfRange => write!(f, "node center beyond ±327 m or not finite"),
+            Self::BadExtent => write!(f, "node box size negative or not finite"),
             Self::BadScale => write!(f, "feature scale not finite and positive in f16"),
         }
     }
@@ -172,14 +180,29 @@ impl fmt::Display for RecordError {
 impl core::error::Error for RecordError {}
 
 impl NodeMeta {
-    /// Quantises a node: center to 1 cm, scale to f16.
-    pub fn new(id: u16, center: [f32; 3], scale: f32) -> Result<Self, RecordError> {
+    /// Quantises a node: center to 1 cm, box size to 4 cm (saturating), scale to f16.
+    pub fn new(
+        id: u16,
+        center: [f32; 3],
+        extent: [f32; 3],
+        scale: f32,
+    ) -> Result<Self, RecordError> {
         let center_cm = center_to_cm(center)?;
+        if extent.iter().any(|e| !(e.is_finite() && *e >= 0.0)) {
+            return Err(RecordError::BadExtent);
+        }
+        // Saturating float-to-int cast: sides beyond 10.2 m send 255.
+        let extent = Bytes(extent.map(|e| libm::roundf(e / EXTENT_UNIT_M) as u8));
         let half = half::f16::from_f32(scale);
         if !(half.is_finite() && half.to_f32() > 0.0) {
             return Err(RecordError::BadScale);
         }
-        Ok(Self { id, center_cm, scale: Bytes(half.to_bits().to_le_bytes()) })
+        Ok(Self { id, center_cm, extent, scale: Bytes(half.to_bits().to_le_bytes()) })
+    }
+
+    /// Box size, metres (4 cm steps).
+    pub fn extent(&self) -> [f32; 3] {
+        self.extent.0.map(|u| f32::from(u) * EXTENT_UNIT_M)
     }
 
     /// Center, metres.
@@ -212,11 +235,11 @@ pub fn center_from_cm(cm: &Bytes<6>) -> [f32; 3] {
     [0, 1, 2].map(|a| f32::from(i16::from_le_bytes([c[2 * a], c[2 * a + 1]])) * CENTER_UNIT_M)
 }
 
-/// A whole node: id, center, scale and the 128 int8 feature values. 137–139 bytes.
+/// A whole node: id, center, box size, scale and the 128 int8 feature values. 140–142 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodeRecord {
-    /// Id, center, scale.
+    /// Id, center, box size, scale.
     pub meta: NodeMeta,
     /// Feature values (int8 as bytes).
     pub values: Bytes<FEATURE>,
@@ -227,7 +250,7 @@ pub struct NodeRecord {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodePart<const D: usize> {
-    /// Id, center, scale.
+    /// Id, center, box size, scale.
     pub meta: NodeMeta,
     /// Which part (`0..P`): values `index·D .. (index+1)·D`.
     pub index: u8,

@@ -54,9 +54,14 @@ pub struct GncResult {
 
 /// Runs GNC-TLS over `pairs`.
 ///
+/// With per-pair bounds ([`Correspondences::bounds`]) pair `i`'s residual is measured in units
+/// of its own bound, scaled to `c̄` (`r_i · c̄ / b_i`), and it weighs `(c̄ / b_i)²` in every
+/// solve: a loosely bounded pair (a partially seen object's center) can neither veto nor
+/// dominate the tightly bounded ones.
+///
 /// `weights` and `inliers` are caller-owned scratch of at least `pairs.len()` entries; on
 /// return `weights[i]` holds the final GNC weight and `inliers[i]` whether pair `i`'s residual is
-/// below the noise bound.
+/// below its noise bound.
 pub fn gnc_tls(
     pairs: &Correspondences<'_>,
     config: &GncConfig,
@@ -74,10 +79,16 @@ pub fn gnc_tls(
         return Err(PoseError::InvalidConfig);
     }
     let (weights, inliers) = (&mut weights[..n], &mut inliers[..n]);
-    weights.iter_mut().for_each(|w| *w = 1.0);
+    // `scale(i)` = c̄ / b_i (1 without per-pair bounds; validate() proved every b_i > 0).
+    let scale = |i: usize| match pairs.bounds.and_then(|b| b.get(i)) {
+        Some(&b) => c / b,
+        None => 1.0,
+    };
+    // During the iterations `weights` holds the solve weights, GNC weight × scale².
+    weights.iter_mut().enumerate().for_each(|(i, w)| *w = scale(i) * scale(i));
     let mut transform = solve_weighted(config.model, pairs, weights)?;
     let c2 = c * c;
-    let residual = |t: &Transform, i: usize| config.residual.of(pairs, t, i);
+    let residual = |t: &Transform, i: usize| config.residual.of(pairs, t, i) * scale(i);
 
     let max_r2 = (0..n).map(|i| residual(&transform, i)).fold(0.0f32, |m, r| m.max(r * r));
     let mut iterations = 0;
@@ -94,7 +105,7 @@ pub fn gnc_tls(
             for (i, w) in weights.iter_mut().enumerate() {
                 let r = residual(&transform, i);
                 let r2 = r * r;
-                *w = if r2 >= upper {
+                let gnc_weight = if r2 >= upper {
                     0.0
                 } else if r2 <= lower {
                     1.0
@@ -102,13 +113,15 @@ pub fn gnc_tls(
                     binary = false;
                     (c / r * libm::sqrtf(mu * (mu + 1.0)) - mu).clamp(0.0, 1.0)
                 };
+                *w = gnc_weight * scale(i) * scale(i);
             }
             transform = solve_weighted(config.model, pairs, weights)?;
+            // Σ GNC weight × (scaled residual)² = Σ solve weight × residual².
             let cost: f32 = weights
                 .iter()
                 .enumerate()
                 .map(|(i, w)| {
-                    let r = residual(&transform, i);
+                    let r = residual(&transform, i) / scale(i);
                     w * r * r
                 })
                 .sum();
@@ -120,6 +133,7 @@ pub fn gnc_tls(
             mu *= config.mu_factor;
         }
     }
+    weights.iter_mut().enumerate().for_each(|(i, w)| *w /= scale(i) * scale(i));
     let mut inlier_count = 0;
     for (i, inlier) in inliers.iter_mut().enumerate() {
         *inlier = residual(&transform, i) < c;

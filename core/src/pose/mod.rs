@@ -42,12 +42,21 @@ pub struct Correspondences<'a> {
     pub reference: &'a [Point3<f32>],
     /// Per-pair covariances for Mahalanobis residuals.
     pub covariances: Option<CovariancePairs<'a>>,
+    /// Per-pair noise bounds, metres (each finite and > 0): pair `i` is an inlier when its
+    /// residual is below `bounds[i]` instead of the one bound of [`GncConfig`], and it weighs
+    /// `(c̄ / bounds[i])²` in the solves (heteroscedastic TLS). `None`: one bound for all.
+    pub bounds: Option<&'a [f32]>,
 }
 
 impl<'a> Correspondences<'a> {
     /// Pairs without covariances.
     pub fn new(src: &'a [Point3<f32>], reference: &'a [Point3<f32>]) -> Self {
-        Self { src, reference, covariances: None }
+        Self { src, reference, covariances: None, bounds: None }
+    }
+
+    /// The same pairs with per-pair noise bounds (see [`Self::bounds`]).
+    pub fn with_bounds(self, bounds: &'a [f32]) -> Self {
+        Self { bounds: Some(bounds), ..self }
     }
 
     /// Number of pairs (the shorter of the two lists; [`Self::validate`] rejects a mismatch).
@@ -75,6 +84,14 @@ impl<'a> Correspondences<'a> {
                 .zip(cr)
                 .position(|(a, b)| !a.iter().chain(b.iter()).all(|v| v.is_finite()));
             if let Some(index) = bad {
+                return Err(PoseError::NonFinite { index });
+            }
+        }
+        if let Some(bounds) = self.bounds {
+            if bounds.len() != n {
+                return Err(PoseError::LengthMismatch { src: n, reference: bounds.len() });
+            }
+            if let Some(index) = bounds.iter().position(|b| !(b.is_finite() && *b > 0.0)) {
                 return Err(PoseError::NonFinite { index });
             }
         }
@@ -108,7 +125,8 @@ pub enum PoseError {
     },
     /// The points do not fix the transform: collinear for SE(3), one vertical line for 4-DoF.
     Degenerate,
-    /// Correspondence `index` has a NaN or infinite value, or a weight is negative or not finite.
+    /// Correspondence `index` has a NaN or infinite value, a weight is negative or not finite,
+    /// or a per-pair bound is not finite and positive.
     NonFinite {
         /// Index of the first bad pair.
         index: usize,
