@@ -47,21 +47,25 @@ fn registration_is_bit_for_bit_repeatable() {
 }
 
 #[test]
-fn center_bounds_grow_with_the_box_disagreement_and_ignore_a_yaw_swap() {
+fn center_bounds_grow_with_the_footprint_disagreement_and_ignore_a_yaw_swap() {
     use sgreg_core::coarse::{CenterBounds, LOOSEST_BOUND_M};
     let rule = CenterBounds::default();
     // Same box, or the same box with length and width swapped: the base bound.
-    assert_eq!(rule.bound([0.8, 0.5, 0.7], [0.8, 0.5, 0.7]), rule.base_m);
-    assert_eq!(rule.bound([0.8, 0.5, 0.7], [0.5, 0.8, 0.7]), rule.base_m);
+    assert_eq!(rule.bound([0.8, 0.5], [0.8, 0.5]), rule.base_m);
+    assert_eq!(rule.bound([0.8, 0.5], [0.5, 0.8]), rule.base_m);
     // A table cut by one map's edge: 1.8 m long in one map, 1.2 m in the other.
-    let cut = rule.bound([1.8, 1.0, 0.8], [1.2, 1.0, 0.8]);
+    let cut = rule.bound([1.8, 1.0], [1.2, 1.0]);
     assert!((cut - (rule.base_m + rule.per_extent_gap * 0.6)).abs() < 1e-5, "{cut}");
-    // Sides are sorted before they are compared: 0.9 × 1.0 is 1.0 × 0.9.
-    let sorted = rule.bound([1.8, 1.0, 0.8], [0.9, 1.0, 0.8]);
-    let gap = (0.8f32 * 0.8 + 0.1 * 0.1).sqrt();
+    // Sides are sorted before they are compared: 0.88 × 1.0 is 1.0 × 0.88.
+    let sorted = rule.bound([1.8, 1.0], [0.88, 1.0]);
+    let gap = (0.8f32 * 0.8 + 0.12 * 0.12).sqrt();
     assert!((sorted - (rule.base_m + rule.per_extent_gap * gap)).abs() < 1e-5, "{sorted}");
-    assert_eq!(rule.bound([f32::NAN, 1.0, 1.0], [1.0, 1.0, 1.0]), LOOSEST_BOUND_M);
-    assert_eq!(rule.bound([1e30, 1.0, 1.0], [1.0, 1.0, 1.0]), LOOSEST_BOUND_M);
+    // Compared at the message's 4 cm: 0.81 m and 0.80 m are the same side.
+    assert_eq!(rule.bound([0.81, 0.5], [0.80, 0.5]), rule.base_m);
+    assert_eq!(rule.bound([f32::NAN, 1.0], [1.0, 1.0]), LOOSEST_BOUND_M);
+    // Sides beyond 10.2 m saturate, as on the wire.
+    let huge = rule.bound([1e30, 1.0], [1.0, 1.0]);
+    assert!((huge - (rule.base_m + rule.per_extent_gap * 9.2)).abs() < 1e-4, "{huge}");
 }
 
 #[test]

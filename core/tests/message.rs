@@ -12,7 +12,7 @@ use sgreg_core::message::{
 };
 use sgreg_core::{Point3, Vector3};
 
-const WEIGHTS: [u8; 3] = [0x70, 0x26, 0xd6];
+const WEIGHTS: [u8; 2] = [0x70, 0x26];
 const KEY: MacKey = MacKey([7; 32]);
 /// A link smaller than any named one, to exercise quarter-feature parts.
 const TINY: Profile = Profile { name: "tiny", mtu: 72 };
@@ -88,42 +88,42 @@ fn every_profile_round_trips_every_node_signed_or_not() {
                 assert!((got.feature.scale - feature.scale).abs() <= feature.scale * 1e-3);
                 let c = [node.center.x, node.center.y, node.center.z];
                 assert!(got.center.iter().zip(c).all(|(a, b)| (a - b).abs() <= 0.005));
-                // Box sides to 4 cm, saturating at 10.2 m.
-                let e = [node.extent.x, node.extent.y, node.extent.z].map(|e| e.min(10.2));
-                assert!(got.extent.iter().zip(e).all(|(a, b)| (a - b).abs() <= 0.02), "{e:?}");
+                // Horizontal box sides to 4 cm, saturating at 10.2 m.
+                let f = [node.extent.x, node.extent.y].map(|e| e.min(10.2));
+                assert!(got.footprint.iter().zip(f).all(|(a, b)| (a - b).abs() <= 0.02), "{f:?}");
             }
         }
     }
 }
 
 #[test]
-fn a_250_byte_frame_carries_one_node_in_153_bytes_and_udp_ten() {
+fn a_250_byte_frame_carries_one_node_in_150_bytes_and_udp_ten() {
     let (nodes, features) = map(50, 2);
     let mut sender = CoarseSender::<64>::new(SenderConfig::new(1, WEIGHTS));
     let frames = send(&mut sender, &nodes, &features, ESP_NOW_V1, None);
     assert_eq!(frames.len(), 50);
     for (frame, node) in frames.iter().zip(&nodes) {
         // Ids below 128 are one varint byte, the rest two.
-        assert_eq!(frame.len(), if node.id < 128 { 152 } else { 153 });
+        assert_eq!(frame.len(), if node.id < 128 { 149 } else { 150 });
     }
     let (nodes, features) = (&nodes[..40], &features[..40]);
     let mut sender = CoarseSender::<64>::new(SenderConfig::new(1, WEIGHTS));
     let frames = send(&mut sender, nodes, features, UDP, None);
     assert_eq!(frames.len(), 4);
     let bytes: usize = frames.iter().map(Vec::len).sum();
-    assert!(bytes as f64 / 40.0 <= 144.0, "{bytes} B");
-    // Small links split features: 64-dim halves on TUNNEL (signed too) and 802.15.4, quarters
-    // on signed 802.15.4 (a signed half is 102 B) and below 76 B.
+    assert!(bytes as f64 / 40.0 <= 142.0, "{bytes} B");
+    // Small links split features: 64-dim halves on TUNNEL and 802.15.4 (signed too), quarters
+    // below 76 B.
     assert_eq!(MAVLINK_TUNNEL.parts(true), 2);
     assert_eq!(IEEE_802_15_4.parts(false), 2);
-    assert_eq!(IEEE_802_15_4.parts(true), 4);
+    assert_eq!(IEEE_802_15_4.parts(true), 2);
     assert_eq!(TINY.parts(false), 4);
 }
 
 #[test]
 fn frames_of_other_weights_or_agents_are_refused() {
     let (nodes, features) = map(3, 3);
-    let mut sender = CoarseSender::<64>::new(SenderConfig::new(2, [1, 2, 3]));
+    let mut sender = CoarseSender::<64>::new(SenderConfig::new(2, [1, 2]));
     let frame = send(&mut sender, &nodes, &features, UDP, None).remove(0);
     let mut remote = RemoteMap::<64>::new(WEIGHTS, None);
     let mut guard = ReplayGuard::<4>::new();

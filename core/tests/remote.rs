@@ -85,7 +85,7 @@ fn registering_against_the_received_message_agrees_with_encoding_both_graphs() {
     let pose = workspace.register(&src, map.nodes(), &classes, &model, &config).unwrap();
 
     // Same node matches by id (the scale crosses the link as f16, so scores differ in the last
-    // bits) and the same pose to within a millimetre and a hundredth of a degree.
+    // bits) and the same pose to within a millimetre and 2·10⁻⁶ per rotation entry.
     let remote_ids: Vec<u16> = map.complete().map(|n| n.id).collect();
     let own = workspace.own().graph().nodes();
     assert_eq!(own, local.graphs()[0].nodes());
@@ -103,6 +103,9 @@ fn registering_against_the_received_message_agrees_with_encoding_both_graphs() {
     assert_eq!(workspace.inliers().len(), workspace.matches().len());
     let (a, b) = (pose.transform, both.pose.transform);
     assert!((a.translation.vector - b.translation.vector).norm() < 1e-3);
-    assert!(a.rotation.angle_to(&b.rotation) < 1e-4);
+    // Rotation matrices entry by entry (angle_to's acos cannot resolve f32 rotations finer than
+    // ≈ 5e-4 rad).
+    let rotation_gap = (a.rotation.matrix() - b.rotation.matrix()).abs().max();
+    assert!(rotation_gap < 2e-6, "{rotation_gap}");
     assert_eq!(pose.inlier_count, both.pose.inlier_count);
 }

@@ -86,7 +86,7 @@ mod firmware {
         // Placed in .bss by the linker (cortex-m-rt hands `static mut` here out as `&'static
         // mut`), so they count as static RAM and never sit on the stack.
         static mut WORKSPACE: RemoteWorkspace<NODES, MATCHES> = RemoteWorkspace::new();
-        static mut REMOTE: RemoteMap<NODES> = RemoteMap::new([0; 3], None);
+        static mut REMOTE: RemoteMap<NODES> = RemoteMap::new([0; 2], None);
 
         let code = report(WORKSPACE, REMOTE);
         debug::exit(code);

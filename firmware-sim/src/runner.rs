@@ -137,7 +137,7 @@ pub fn main() -> ExitCode {
 /// The result lines of `scene`'s run on the host.
 fn host_lines(scene: &Scene) -> Result<String> {
     let mut workspace = Box::new(RemoteWorkspace::<NODES, MATCHES>::new());
-    let mut remote = Box::new(RemoteMap::<NODES>::new([0; 3], None));
+    let mut remote = Box::new(RemoteMap::<NODES>::new([0; 2], None));
     let summary =
         run(scene, &mut workspace, &mut remote, |_| {}).map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut lines = String::new();

@@ -10,7 +10,7 @@ fuzz_target!(|data: &[u8]| {
     let _ = Frame::decode(data, None);
     let _ = Frame::decode(data, Some(&key));
     // Follow the weights the frame names, so decodable frames reach the receiver's logic.
-    let tag = Frame::decode(data, None).map_or([0; 3], |f| f.header.weights.0);
+    let tag = Frame::decode(data, None).map_or([0; 2], |f| f.header.weights.0);
     let mut map = RemoteMap::<16>::new(tag, None);
     let mut guard = ReplayGuard::<2>::new();
     let before = map.nodes().to_vec();

@@ -84,7 +84,7 @@ pub fn coarse_cost(
 pub fn full_message(
     nodes: &[Node],
     features: &[Feature],
-    tag: [u8; 3],
+    tag: sgreg_core::message::WeightsTag,
     profile: Profile,
 ) -> Result<MessageSummary, SendError> {
     let mut sender = CoarseSender::<NODES>::new(SenderConfig::new(1, tag));

@@ -180,7 +180,10 @@ pub fn register_label_clique(src: &Scene, reference: &Scene) -> Registration {
     let rule = CoarseConfig::default().center_bounds.unwrap_or_default();
     let bounds: Vec<f32> = clique
         .iter()
-        .map(|&i| rule.bound(candidates[i].0.extent.into(), candidates[i].1.extent.into()))
+        .map(|&i| {
+            let (a, b) = candidates[i];
+            rule.bound([a.extent.x, a.extent.y], [b.extent.x, b.extent.y])
+        })
         .collect();
     let (mut weights, mut inliers) = (vec![0.0; cp.len()], vec![false; cp.len()]);
     let pairs = Correspondences::new(&cp, &cq).with_bounds(&bounds);
@@ -212,7 +215,7 @@ fn node_matches(
     config: &CoarseConfig,
 ) -> Vec<NodeMatch> {
     let [g_src, g_ref] = workspace.graphs();
-    let extent = |n: &sgreg_core::graph::Node| [n.extent.x, n.extent.y, n.extent.z];
+    let footprint = |n: &sgreg_core::graph::Node| [n.extent.x, n.extent.y];
     found
         .iter()
         .filter_map(|m| {
@@ -226,7 +229,7 @@ fn node_matches(
                 src_center: a.center,
                 ref_center: b.center,
                 confidence: m.confidence,
-                bound_m: config.center_bounds.map(|rule| rule.bound(extent(a), extent(b))),
+                bound_m: config.center_bounds.map(|rule| rule.bound(footprint(a), footprint(b))),
                 inlier: false,
             })
         })

@@ -76,7 +76,7 @@ fn scene_labels_resolve_to_the_table_by_documented_rules() {
 fn the_shipped_encoder_registers_unseen_synthetic_pairs() {
     // Seeds the trainer never used (it draws synthetic pairs from seed + 1000).
     let learned = LearnedModel::shipped().unwrap();
-    let pairs = generate(&SynthConfig { seed: 4242, pairs: 8, ..Default::default() });
+    let pairs = generate(&SynthConfig { seed: 4242, pairs: 20, ..Default::default() });
     let mut workspace = Box::new(Workspace::new());
     let (mut successes, mut false_accepts) = (0, 0);
     for p in &pairs {
@@ -89,6 +89,8 @@ fn the_shipped_encoder_registers_unseen_synthetic_pairs() {
             false_accepts += usize::from(r.accepted() && !success);
         }
     }
-    assert!(successes >= 6, "{successes} of 8 synthetic pairs registered");
+    // 16 of these 20 register (82.5 % of the first 40); one 0.5 m bound for every match
+    // registered 67.5 % of those 40.
+    assert!(successes >= 15, "{successes} of 20 synthetic pairs registered");
     assert_eq!(false_accepts, 0, "accepted registrations that are wrong");
 }

@@ -53,10 +53,12 @@ pub const LOOSEST_BOUND_M: f32 = 1000.0;
 ///
 /// An object seen whole by both agents has the same box and center in both maps; one cut by
 /// the edge of a map (or seen from one side) has a smaller box and a center shifted by up to
-/// half of what is missing. The bound of a match is `base_m + per_extent_gap · |e_s − e_r|`,
-/// with the extents' horizontal sides sorted (a box's length and width may swap with yaw).
-/// Chosen on the training scenes (scene0000–0003) with ground-truth node matches: the share of
-/// pairs registered to RMSE < 0.2 m went from 40 / 46 (one 0.5 m bound) to 44 / 46.
+/// half of what is missing. The bound of a match is `base_m + per_extent_gap · |f_s − f_r|`
+/// over the horizontal box sides `f` (length and width, sorted: they may swap with yaw; the
+/// height added nothing). Chosen on the training scenes (scene0000–0003): with ground-truth
+/// node matches the pairs registered to RMSE < 0.2 m went from 41 / 46 (one 0.5 m bound) to
+/// 43 / 46 (44 with the height too), and with the learned matches from 38 to 40 / 46 (39 with
+/// the height).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct CenterBounds {
@@ -73,12 +75,21 @@ impl Default for CenterBounds {
 }
 
 impl CenterBounds {
-    /// The bound of a match between nodes of box sizes `src_extent` and `ref_extent` (metres,
-    /// length / width / height as [`Node::extent`](crate::graph::Node::extent)), metres.
-    /// Non-finite extents give [`LOOSEST_BOUND_M`].
-    pub fn bound(&self, src_extent: [f32; 3], ref_extent: [f32; 3]) -> f32 {
-        let sorted = |[a, b, h]: [f32; 3]| if a >= b { [a, b, h] } else { [b, a, h] };
-        let (s, r) = (sorted(src_extent), sorted(ref_extent));
+    /// The bound of a match between nodes of horizontal box sizes `src_footprint` and
+    /// `ref_footprint` (metres, the length and width of
+    /// [`Node::extent`](crate::graph::Node::extent)), metres, compared at the 4 cm the coarse
+    /// message carries them in. Non-finite sizes give [`LOOSEST_BOUND_M`].
+    pub fn bound(&self, src_footprint: [f32; 2], ref_footprint: [f32; 2]) -> f32 {
+        if !src_footprint.iter().chain(&ref_footprint).all(|v| v.is_finite()) {
+            return LOOSEST_BOUND_M;
+        }
+        // Both sides at the message's resolution, so a device that received the remote
+        // footprint and a host that holds both graphs bound a match alike.
+        let sorted = |f: [f32; 2]| {
+            let [a, b] = f.map(crate::message::wire::footprint_as_sent);
+            if a >= b { [a, b] } else { [b, a] }
+        };
+        let (s, r) = (sorted(src_footprint), sorted(ref_footprint));
         let gap2: f32 = s.iter().zip(&r).map(|(a, b)| (a - b) * (a - b)).sum();
         let bound = self.base_m + self.per_extent_gap * libm::sqrtf(gap2);
         if bound.is_finite() { bound.min(LOOSEST_BOUND_M) } else { LOOSEST_BOUND_M }

@@ -124,14 +124,14 @@ impl<const N: usize, const M: usize> PoseBuffers<N, M> {
         }
     }
 
-    /// GNC-TLS on the centers of `matches`: `src(i)` and `reference(j)` are the center and box
-    /// extent of the nodes a match names (a missing one keeps the slot's previous center and
+    /// GNC-TLS on the centers of `matches`: `src(i)` and `reference(j)` are the center and
+    /// horizontal box size of the nodes a match names (a missing one keeps the slot's previous center and
     /// gets the loosest bound). Which matches are inliers is then [`Self::inliers`].
     pub(crate) fn solve(
         &mut self,
         matches: &[Match],
-        src: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
-        reference: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
+        src: impl Fn(usize) -> Option<(Point3<f32>, [f32; 2])>,
+        reference: impl Fn(usize) -> Option<(Point3<f32>, [f32; 2])>,
         config: &CoarseConfig,
     ) -> Result<GncResult, CoarseError> {
         let count = matches.len().min(M);
@@ -163,8 +163,8 @@ impl<const N: usize, const M: usize> PoseBuffers<N, M> {
     pub(crate) fn solve_owned(
         &mut self,
         matches: heapless::Vec<Match, M>,
-        src: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
-        reference: impl Fn(usize) -> Option<(Point3<f32>, [f32; 3])>,
+        src: impl Fn(usize) -> Option<(Point3<f32>, [f32; 2])>,
+        reference: impl Fn(usize) -> Option<(Point3<f32>, [f32; 2])>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
         let pose = self.solve(&matches, src, reference, config)?;

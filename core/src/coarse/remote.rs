@@ -123,9 +123,9 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
         let reference = |j: usize| {
             let node = remote.get(usize::from(*complete.get(j)?))?;
             let [x, y, z] = node.center;
-            Some((Point3::new(x, y, z), node.extent))
+            Some((Point3::new(x, y, z), node.footprint))
         };
-        let src = |i: usize| own.get(i).map(|n| (n.center, [n.extent.x, n.extent.y, n.extent.z]));
+        let src = |i: usize| own.get(i).map(|n| (n.center, [n.extent.x, n.extent.y]));
         self.buffers.solve(&self.matches, src, reference, config)
     }
 

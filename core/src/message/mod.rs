@@ -1,5 +1,6 @@
 //! Coarse messages (DESIGN §6): what an agent broadcasts about its graph at about 1 Hz — per
-//! node its id, center and int8 feature — cut into frames that fit real radio links.
+//! node its id, center, horizontal box size and int8 feature — cut into frames that fit real
+//! radio links.
 //!
 //! ```text
 //! CoarseSender::send ─► frames (≤ MTU, whole nodes each) ─radio─► RemoteMap::apply
@@ -16,9 +17,10 @@
 //! * [`stream`]: COBS framing with a CRC-32 trailer for UART radios.
 //! * [`graph_blob`]: an agent's own scene graph as a postcard blob (the mapping module's output).
 //!
-//! Sizes, unsigned: header 10 B, CRC 2 B, whole node 137 B (138 B for ids ≥ 128) — a 250 B
-//! frame carries one node in 149–150 B, a 1472 B frame ten in ≈ 1,380 B. Links under 150 B split each feature into
-//! 2 or 4 parts, each part with the node's center, so a lone frame still places its node.
+//! Sizes, unsigned: header 8 B, CRC 2 B, whole node 139 B (140 B for ids ≥ 128) — a 250 B
+//! frame carries one node in 149–150 B, a 1472 B frame ten in ≈ 1,400 B. Links under 150 B
+//! split each feature into 2 or 4 parts, each part with the node's center and box size, so a
+//! lone frame still places its node.
 
 pub mod auth;
 pub mod frame;
@@ -37,9 +39,9 @@ pub use graph_blob::{
 pub use profile::{PROFILES, Profile};
 pub use receiver::{ApplyReport, MessageError, RemoteMap, RemoteNode};
 pub use sender::{CoarseSender, MessageSummary, SendError, SenderConfig};
-pub use wire::{FrameHeader, NodeMeta, NodePart, NodeRecord, RecordError};
+pub use wire::{FrameHeader, NodeMeta, NodePart, NodeRecord, RecordError, WeightsTag};
 
-/// The tag frames carry for `model`: the first three bytes of its SHA-256.
-pub fn weights_tag(model: &sgreg_weights::Model<'_>) -> [u8; 3] {
-    [model.hash[0], model.hash[1], model.hash[2]]
+/// The tag frames carry for `model`: the first two bytes of its SHA-256.
+pub fn weights_tag(model: &sgreg_weights::Model<'_>) -> WeightsTag {
+    [model.hash[0], model.hash[1]]
 }

@@ -5,6 +5,7 @@ use core::fmt;
 
 use super::auth::{MacKey, ReplayError, ReplayGuard};
 use super::frame::{Frame, FrameError};
+use super::wire::WeightsTag;
 use crate::encode::{FEATURE, Feature};
 
 /// Why a frame was not applied. A refused frame changes no state.
@@ -16,9 +17,9 @@ pub enum MessageError {
     /// Features from other weights: never matched against ours.
     WeightsMismatch {
         /// Tag in the frame.
-        theirs: [u8; 3],
+        theirs: WeightsTag,
         /// Our tag.
-        ours: [u8; 3],
+        ours: WeightsTag,
     },
     /// From a different agent than this map follows.
     OtherAgent(u8),
@@ -59,8 +60,8 @@ pub struct RemoteNode {
     pub id: u16,
     /// Center in the sender's map frame, metres (1 cm resolution).
     pub center: [f32; 3],
-    /// Box size (length, width, height), metres (4 cm resolution, sides ≥ 10.2 m saturate).
-    pub extent: [f32; 3],
+    /// Horizontal box size (length, width), metres (4 cm resolution, sides ≥ 10.2 m saturate).
+    pub footprint: [f32; 2],
     /// Feature (parts not yet received are zero).
     pub feature: Feature,
     /// Parts the feature was split into.
@@ -108,7 +109,7 @@ fn after(a: u16, b: u16) -> bool {
 /// One remote agent's graph, up to `N` nodes.
 #[derive(Debug, Clone)]
 pub struct RemoteMap<const N: usize> {
-    weights: [u8; 3],
+    weights: WeightsTag,
     agent: Option<u8>,
     nodes: heapless::Vec<RemoteNode, N>,
     /// Sequences of the last three full messages seen, newest first.
@@ -118,13 +119,13 @@ pub struct RemoteMap<const N: usize> {
 impl<const N: usize> RemoteMap<N> {
     /// An empty map that accepts features made by the weights tagged `weights`, from the first
     /// agent it hears (or only from `agent`).
-    pub const fn new(weights: [u8; 3], agent: Option<u8>) -> Self {
+    pub const fn new(weights: WeightsTag, agent: Option<u8>) -> Self {
         Self { weights, agent, nodes: heapless::Vec::new(), full: [None; 3] }
     }
 
     /// Forgets every node and follows `agent` (or the first agent heard) with `weights`, in
     /// place (a fresh map of 64 nodes is ≈ 10 KB: too much to build on a small stack).
-    pub fn reset(&mut self, weights: [u8; 3], agent: Option<u8>) {
+    pub fn reset(&mut self, weights: WeightsTag, agent: Option<u8>) {
         self.weights = weights;
         self.agent = agent;
         self.nodes.clear();
@@ -197,7 +198,7 @@ impl<const N: usize> RemoteMap<N> {
                     let fresh = RemoteNode {
                         id,
                         center: record.meta.center(),
-                        extent: record.meta.extent(),
+                        footprint: record.meta.footprint(),
                         feature: Feature { values: [0; FEATURE], scale: record.meta.scale() },
                         parts,
                         received: 0,
@@ -224,7 +225,7 @@ impl<const N: usize> RemoteMap<N> {
             }
             node.sequence = sequence;
             node.center = record.meta.center();
-            node.extent = record.meta.extent();
+            node.footprint = record.meta.footprint();
             node.feature.scale = record.meta.scale();
             let start = usize::from(record.index) * record.len;
             if let Some(slot) = node.feature.values.get_mut(start..start + record.len) {

@@ -6,6 +6,7 @@ use core::fmt;
 use super::auth::MacKey;
 use super::frame::{FrameError, FrameWriter};
 use super::profile::Profile;
+use super::wire::WeightsTag;
 use super::wire::{
     Bytes, FLAG_DELTA, FLAG_LAST, FORMAT_VERSION, FrameHeader, NodeMeta, NodePart, NodeRecord,
     PARTS_SHIFT, RecordError, VERSION_SHIFT, feature_bytes,
@@ -18,8 +19,8 @@ use crate::graph::Node;
 pub struct SenderConfig {
     /// This agent's id.
     pub agent: u8,
-    /// Tag of the weights that made the features (first 3 bytes of their SHA-256).
-    pub weights: [u8; 3],
+    /// Tag of the weights that made the features (first 2 bytes of their SHA-256).
+    pub weights: WeightsTag,
     /// Every this many messages is a full refresh (1: every message is full).
     pub refresh_every: u16,
     /// A node whose center moved, or whose box size changed, by more than this (metres) is
@@ -31,7 +32,7 @@ pub struct SenderConfig {
 
 impl SenderConfig {
     /// Defaults: a full refresh every 10 messages, 5 cm, cosine 0.99.
-    pub fn new(agent: u8, weights: [u8; 3]) -> Self {
+    pub fn new(agent: u8, weights: WeightsTag) -> Self {
         Self { agent, weights, refresh_every: 10, center_threshold_m: 0.05, min_cosine: 0.99 }
     }
 }
@@ -83,7 +84,7 @@ pub struct MessageSummary {
 struct Sent {
     id: u16,
     center: [f32; 3],
-    extent: [f32; 3],
+    footprint: [f32; 2],
     feature: Feature,
 }
 
@@ -125,16 +126,15 @@ impl<const N: usize> CoarseSender<N> {
 
     fn changed(&self, node: &Node, feature: &Feature) -> bool {
         let center = [node.center.x, node.center.y, node.center.z];
-        let extent = [node.extent.x, node.extent.y, node.extent.z];
-        let distance2 = |a: &[f32; 3], b: &[f32; 3]| -> f32 {
-            (0..3).map(|i| (a[i] - b[i]) * (a[i] - b[i])).sum()
-        };
+        let footprint = [node.extent.x, node.extent.y];
+        let distance2 =
+            |a: &[f32], b: &[f32]| -> f32 { a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum() };
         let threshold2 = self.config.center_threshold_m * self.config.center_threshold_m;
         match self.sent.iter().find(|s| s.id == node.id) {
             None => true,
             Some(s) => {
                 distance2(&center, &s.center) > threshold2
-                    || distance2(&extent, &s.extent) > threshold2
+                    || distance2(&footprint, &s.footprint) > threshold2
                     || cosine(&s.feature, feature) < self.config.min_cosine
                     || (s.feature.scale - feature.scale).abs() > 0.01 * s.feature.scale
             }
@@ -142,7 +142,7 @@ impl<const N: usize> CoarseSender<N> {
     }
 
     /// Makes the next message from `nodes` and their `features` (same order) and hands each
-    /// frame to `emit`. `time_ds` is the header time; `signer` is the key and the current time
+    /// frame to `emit`. `time_s` is the header time (seconds, wrapping at 256); `signer` is the key and the current time
     /// in 10 µs units (frame timestamps are made strictly increasing from it). `buf` must hold
     /// one frame of `profile`.
     #[allow(clippy::too_many_arguments)]
@@ -151,7 +151,7 @@ impl<const N: usize> CoarseSender<N> {
         nodes: &[Node],
         features: &[Feature],
         profile: Profile,
-        time_ds: u16,
+        time_s: u8,
         signer: Option<(&MacKey, u64)>,
         buf: &mut [u8],
         mut emit: impl FnMut(&[u8]),
@@ -166,8 +166,8 @@ impl<const N: usize> CoarseSender<N> {
         for (i, (node, feature)) in nodes.iter().zip(features).enumerate() {
             if full || self.changed(node, feature) {
                 let center = [node.center.x, node.center.y, node.center.z];
-                let extent = [node.extent.x, node.extent.y, node.extent.z];
-                let meta = NodeMeta::new(node.id, center, extent, feature.scale)
+                let footprint = [node.extent.x, node.extent.y];
+                let meta = NodeMeta::new(node.id, center, footprint, feature.scale)
                     .map_err(SendError::Record)?;
                 chosen.push((meta, i)).map_err(|_| SendError::Capacity)?;
             }
@@ -198,7 +198,7 @@ impl<const N: usize> CoarseSender<N> {
                 version_flags: (FORMAT_VERSION << VERSION_SHIFT) | flags,
                 agent: self.config.agent,
                 sequence: Bytes(self.sequence.to_le_bytes()),
-                time_ds: Bytes(time_ds.to_le_bytes()),
+                time_s,
                 fragment: fragment as u8,
                 weights: Bytes(self.config.weights),
             };
@@ -241,7 +241,7 @@ impl<const N: usize> CoarseSender<N> {
             let entry = Sent {
                 id: meta.id,
                 center: [node.center.x, node.center.y, node.center.z],
-                extent: [node.extent.x, node.extent.y, node.extent.z],
+                footprint: [node.extent.x, node.extent.y],
                 feature,
             };
             match self.sent.iter_mut().find(|s| s.id == meta.id) {

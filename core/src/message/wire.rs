@@ -30,7 +30,11 @@ const PARTS_MASK: u8 = 0b11 << PARTS_SHIFT;
 /// Center resolution: one unit is 1 cm, so an i16 spans ±327 m.
 pub const CENTER_UNIT_M: f32 = 0.01;
 /// Box-size resolution: one u8 unit is 4 cm, so a side spans 0–10.2 m (longer sides saturate).
-pub const EXTENT_UNIT_M: f32 = 0.04;
+pub const FOOTPRINT_UNIT_M: f32 = 0.04;
+/// Bytes of the weights tag in every header.
+pub const WEIGHTS_TAG_LEN: usize = 2;
+/// The first [`WEIGHTS_TAG_LEN`] bytes of the SHA-256 of the weights that made the features.
+pub type WeightsTag = [u8; WEIGHTS_TAG_LEN];
 
 /// `N` raw bytes: serialised as exactly `N` bytes, no length prefix (serde's own arrays stop
 /// at 32 elements, and a postcard byte slice would add a varint length).
@@ -74,7 +78,7 @@ impl<'de, const N: usize> Deserialize<'de> for Bytes<N> {
     }
 }
 
-/// Frame header, at the start of every frame. 10 bytes.
+/// Frame header, at the start of every frame. 8 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FrameHeader {
@@ -84,13 +88,14 @@ pub struct FrameHeader {
     pub agent: u8,
     /// Message sequence number (little endian, wraps).
     pub sequence: Bytes<2>,
-    /// Sender clock when the message was made, deciseconds (little endian, wraps every 109 min).
-    pub time_ds: Bytes<2>,
+    /// Sender clock when the message was made, seconds (wraps every 256 s: enough to age
+    /// messages sent at about 1 Hz; signed frames also carry a 48-bit timestamp).
+    pub time_s: u8,
     /// Index of this fragment within its message.
     pub fragment: u8,
-    /// First 3 bytes of the SHA-256 of the weights that made the features: a tag that keeps
+    /// First 2 bytes of the SHA-256 of the weights that made the features: a tag that keeps
     /// features of different models apart (authenticity is the MAC's job, not this tag's).
-    pub weights: Bytes<3>,
+    pub weights: Bytes<WEIGHTS_TAG_LEN>,
 }
 
 impl FrameHeader {
@@ -109,9 +114,9 @@ impl FrameHeader {
         u16::from_le_bytes(self.sequence.0)
     }
 
-    /// Sender time, deciseconds.
-    pub fn time_ds(&self) -> u16 {
-        u16::from_le_bytes(self.time_ds.0)
+    /// Sender time, seconds (mod 256).
+    pub fn time_s(&self) -> u8 {
+        self.time_s
     }
 
     /// True for a delta message.
@@ -140,7 +145,8 @@ impl FrameHeader {
     }
 }
 
-/// A node's center, box size and feature scale as sent: centimetres, 4 cm units and an f16.
+/// A node's center, horizontal box size and feature scale as sent: centimetres, 4 cm units and
+/// an f16.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodeMeta {
@@ -148,9 +154,9 @@ pub struct NodeMeta {
     pub id: u16,
     /// Center in the sender's map frame, centimetres, three little-endian i16.
     pub center_cm: Bytes<6>,
-    /// Box size (length, width, height), [`EXTENT_UNIT_M`] units, saturating at 255: what
-    /// tells the receiver how far a partially seen object's center may have moved.
-    pub extent: Bytes<3>,
+    /// Horizontal box size (length, width), [`FOOTPRINT_UNIT_M`] units, saturating at 255:
+    /// what tells the receiver how far a partially seen object's center may have moved.
+    pub footprint: Bytes<2>,
     /// Feature scale (real value of one int8 unit) as little-endian f16 bits.
     pub scale: Bytes<2>,
 }
@@ -162,7 +168,7 @@ pub enum RecordError {
     /// A center coordinate is not finite or beyond ±327 m.
     CenterOutOfRange,
     /// A box side is negative or not finite.
-    BadExtent,
+    BadFootprint,
     /// The feature scale is not finite and positive, or does not fit an f16.
     BadScale,
 }
@@ -171,7 +177,7 @@ impl fmt::Display for RecordError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::CenterOutOfRange => write!(f, "node center beyond ±327 m or not finite"),
-            Self::BadExtent => write!(f, "node box size negative or not finite"),
+            Self::BadFootprint => write!(f, "node box size negative or not finite"),
             Self::BadScale => write!(f, "feature scale not finite and positive in f16"),
         }
     }
@@ -180,29 +186,29 @@ impl fmt::Display for RecordError {
 impl core::error::Error for RecordError {}
 
 impl NodeMeta {
-    /// Quantises a node: center to 1 cm, box size to 4 cm (saturating), scale to f16.
+    /// Quantises a node: center to 1 cm, horizontal box size (length, width) to 4 cm
+    /// (saturating), scale to f16.
     pub fn new(
         id: u16,
         center: [f32; 3],
-        extent: [f32; 3],
+        footprint: [f32; 2],
         scale: f32,
     ) -> Result<Self, RecordError> {
         let center_cm = center_to_cm(center)?;
-        if extent.iter().any(|e| !(e.is_finite() && *e >= 0.0)) {
-            return Err(RecordError::BadExtent);
+        if footprint.iter().any(|e| !(e.is_finite() && *e >= 0.0)) {
+            return Err(RecordError::BadFootprint);
         }
-        // Saturating float-to-int cast: sides beyond 10.2 m send 255.
-        let extent = Bytes(extent.map(|e| libm::roundf(e / EXTENT_UNIT_M) as u8));
+        let footprint = Bytes(footprint.map(footprint_units));
         let half = half::f16::from_f32(scale);
         if !(half.is_finite() && half.to_f32() > 0.0) {
             return Err(RecordError::BadScale);
         }
-        Ok(Self { id, center_cm, extent, scale: Bytes(half.to_bits().to_le_bytes()) })
+        Ok(Self { id, center_cm, footprint, scale: Bytes(half.to_bits().to_le_bytes()) })
     }
 
-    /// Box size, metres (4 cm steps).
-    pub fn extent(&self) -> [f32; 3] {
-        self.extent.0.map(|u| f32::from(u) * EXTENT_UNIT_M)
+    /// Horizontal box size (length, width), metres (4 cm steps).
+    pub fn footprint(&self) -> [f32; 2] {
+        self.footprint.0.map(|u| f32::from(u) * FOOTPRINT_UNIT_M)
     }
 
     /// Center, metres.
@@ -214,6 +220,17 @@ impl NodeMeta {
     pub fn scale(&self) -> f32 {
         half::f16::from_bits(u16::from_le_bytes(self.scale.0)).to_f32()
     }
+}
+
+/// A box side as sent: [`FOOTPRINT_UNIT_M`] units, rounded, saturating at 0 and 255 (NaN → 0).
+pub fn footprint_units(side_m: f32) -> u8 {
+    // Saturating float-to-int cast: sides beyond 10.2 m send 255.
+    libm::roundf(side_m / FOOTPRINT_UNIT_M) as u8
+}
+
+/// A box side at the resolution the message carries it, metres.
+pub fn footprint_as_sent(side_m: f32) -> f32 {
+    f32::from(footprint_units(side_m)) * FOOTPRINT_UNIT_M
 }
 
 /// A point as three little-endian i16 centimetres ([`CENTER_UNIT_M`], ±327 m).
@@ -235,7 +252,7 @@ pub fn center_from_cm(cm: &Bytes<6>) -> [f32; 3] {
     [0, 1, 2].map(|a| f32::from(i16::from_le_bytes([c[2 * a], c[2 * a + 1]])) * CENTER_UNIT_M)
 }
 
-/// A whole node: id, center, box size, scale and the 128 int8 feature values. 140–142 bytes.
+/// A whole node: id, center, box size, scale and the 128 int8 feature values. 139–140 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct NodeRecord {

@@ -6,8 +6,6 @@
 //! Rust point-cloud crates stop at normals), and this one needs on-demand evaluation for the
 //! few hundred points of the matched nodes only.
 
-use std::collections::HashMap;
-
 use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
 
@@ -22,7 +20,7 @@ const NORMAL_RADIUS_VOXELS: f32 = 2.5;
 /// Feature radius as a multiple of the voxel size.
 const FEATURE_RADIUS_VOXELS: f32 = 5.0;
 
-/// A scene cloud with a kd-tree, normals and a cache of SPFH histograms.
+/// A scene cloud with a kd-tree, normals and caches of SPFH and FPFH histograms.
 pub struct FeatureCloud {
     /// Points, metres.
     pub points: Vec<Point3<f32>>,
@@ -32,7 +30,10 @@ pub struct FeatureCloud {
     normal_radius: f32,
     tree: KdTree<f32, 3>,
     feature_radius: f32,
-    spfh: HashMap<usize, [f32; FPFH_DIM]>,
+    /// SPFH of each point, computed when first needed.
+    spfh: Vec<Option<[f32; FPFH_DIM]>>,
+    /// FPFH of each point, computed when first needed (a node in several matches asks again).
+    fpfh: Vec<Option<[f32; FPFH_DIM]>>,
 }
 
 fn near(tree: &KdTree<f32, 3>, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
@@ -58,12 +59,13 @@ impl FeatureCloud {
             points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
         Self {
             normals: vec![None; points.len()],
+            spfh: vec![None; points.len()],
+            fpfh: vec![None; points.len()],
             points,
             centroid,
             normal_radius: NORMAL_RADIUS_VOXELS * voxel,
             tree,
             feature_radius: FEATURE_RADIUS_VOXELS * voxel,
-            spfh: HashMap::new(),
         }
     }
 
@@ -88,15 +90,24 @@ impl FeatureCloud {
         self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]).item as usize
     }
 
-    fn spfh(&mut self, i: usize) -> [f32; FPFH_DIM] {
-        if let Some(h) = self.spfh.get(&i) {
-            return *h;
+    /// SPFH of point `i`; `neighbours` are its points within the feature radius when the
+    /// caller already has them.
+    fn spfh(&mut self, i: usize, neighbours: Option<&[(usize, f32)]>) -> [f32; FPFH_DIM] {
+        if let Some(h) = self.spfh[i] {
+            return h;
         }
         let (p, n) = (self.points[i], self.normal(i));
         let mut hist = [0f32; FPFH_DIM];
-        let neighbours = near(&self.tree, &p, self.feature_radius);
+        let searched;
+        let neighbours = match neighbours {
+            Some(given) => given,
+            None => {
+                searched = near(&self.tree, &p, self.feature_radius);
+                &searched
+            }
+        };
         let mut count = 0;
-        for &(j, d) in &neighbours {
+        for &(j, d) in neighbours {
             if j == i || d <= f32::EPSILON {
                 continue;
             }
@@ -126,19 +137,22 @@ impl FeatureCloud {
                 *h *= 100.0 / count as f32;
             }
         }
-        self.spfh.insert(i, hist);
+        self.spfh[i] = Some(hist);
         hist
     }
 
     /// FPFH of point `i`, each angle's histogram summing to 100.
     pub fn fpfh(&mut self, i: usize) -> [f32; FPFH_DIM] {
-        let mut out = self.spfh(i);
+        if let Some(f) = self.fpfh[i] {
+            return f;
+        }
         let p = self.points[i];
         let neighbours = near(&self.tree, &p, self.feature_radius);
+        let mut out = self.spfh(i, Some(&neighbours));
         let mut weight_sum = 0.0;
         let mut acc = [0f32; FPFH_DIM];
         for &(j, d) in neighbours.iter().filter(|&&(j, d)| j != i && d > f32::EPSILON) {
-            let h = self.spfh(j);
+            let h = self.spfh(j, None);
             for (a, v) in acc.iter_mut().zip(h) {
                 *a += v / d;
             }
@@ -155,6 +169,7 @@ impl FeatureCloud {
                 block.iter_mut().for_each(|v| *v *= 100.0 / s);
             }
         }
+        self.fpfh[i] = Some(out);
         out
     }
 }

@@ -137,8 +137,15 @@ pub fn verification_score(
     total / src.points.len() as f64
 }
 
+/// Source points one ICP iteration pairs at most: a larger cloud is sampled with a fixed
+/// stride (every k-th point, deterministic). 3,000 well-spread points fix four or six degrees of
+/// freedom to well under a centimetre; pairing every point of a 5 cm room cloud (10–20 k) made
+/// ICP half of the dense registration's time.
+pub const ICP_MAX_SOURCE_POINTS: usize = 3000;
+
 /// Point-to-plane ICP from `initial`: at most `iterations` linearised Gauss–Newton steps over
-/// nearest-neighbour pairs within `max_distance`, over `model` (4-DoF keeps roll and pitch).
+/// nearest-neighbour pairs within `max_distance` (at most [`ICP_MAX_SOURCE_POINTS`] source
+/// points), over `model` (4-DoF keeps roll and pitch).
 pub fn icp(
     src: &Cloud,
     reference: &Cloud,
@@ -148,10 +155,11 @@ pub fn icp(
     iterations: usize,
 ) -> Transform {
     let mut t: Transform64 = nalgebra::convert(*initial);
+    let stride = src.points.len().div_ceil(ICP_MAX_SOURCE_POINTS).max(1);
     for _ in 0..iterations {
         let (mut h6, mut b6) = (Matrix6::<f64>::zeros(), Vector6::<f64>::zeros());
         let mut pairs = 0;
-        for p in &src.points {
+        for p in src.points.iter().step_by(stride) {
             let q = t * p;
             let Some((j, _)) = reference.nearest_within(&q, max_distance) else { continue };
             let n = reference.normals[j];
