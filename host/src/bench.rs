@@ -24,8 +24,8 @@ pub const STAGES: [&str; 5] = ["read", "graph", "match", "pose", "total"];
 pub enum Mode {
     /// Node matching and a pose from matched centers.
     Coarse,
-    /// Coarse, then FPFH point matching inside matched nodes and the robust back-end
-    /// (learned coarse matches only).
+    /// Coarse, then point matching (spin images or FPFH) inside matched nodes and the robust
+    /// back-end (learned coarse matches only).
     Dense,
 }
 
@@ -70,6 +70,7 @@ pub fn run(
     mode: Mode,
     method: CoarseMethod,
     learned: Option<&crate::learned::LearnedModel>,
+    point_feature: crate::dense::PointFeature,
     mut progress: impl FnMut(&PairResult),
 ) -> Result<Vec<PairResult>> {
     if mode == Mode::Dense && method != CoarseMethod::Learned {
@@ -78,7 +79,7 @@ pub fn run(
     let mut workspace = Box::new(Workspace::new());
     let mut results = Vec::with_capacity(set.pairs.len());
     for pair in &set.pairs {
-        let result = run_pair(pair, &mut workspace, mode, method, learned)
+        let result = run_pair(pair, &mut workspace, mode, method, learned, point_feature)
             .with_context(|| format!("pair {}", pair.name()))?;
         progress(&result);
         results.push(result);
@@ -137,6 +138,7 @@ fn run_pair(
     mode: Mode,
     method: CoarseMethod,
     learned: Option<&crate::learned::LearnedModel>,
+    point_feature: crate::dense::PointFeature,
 ) -> Result<PairResult> {
     let start = Instant::now();
     let src = read_scene(&pair.src_dir)?;
@@ -149,7 +151,14 @@ fn run_pair(
                 Some(l) => l,
                 None => crate::pipeline::shipped_model()?,
             };
-            dense_estimate(crate::dense::register_dense(&src, &reference, workspace, learned)?)
+            let dense = crate::dense::register_dense_with(
+                &src,
+                &reference,
+                workspace,
+                learned,
+                point_feature,
+            )?;
+            dense_estimate(dense)
         }
     };
     let total_ms = ms(start);

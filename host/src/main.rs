@@ -18,7 +18,7 @@ struct Cli {
 /// How `bench` and `register` register a pair.
 #[derive(Debug, clap::Args)]
 struct RegistrationArgs {
-    /// Coarse (node matches → pose) or dense (adds FPFH point matching inside matched nodes).
+    /// Coarse (node matches → pose) or dense (adds point matching inside matched nodes).
     #[arg(long, value_enum, default_value = "coarse")]
     mode: sgreg_host::bench::Mode,
     /// How node matches are proposed: the learned int8 encoder, the core's training-free
@@ -28,6 +28,9 @@ struct RegistrationArgs {
     /// Weights file for --method learned (default: the weights shipped in sgreg-weights).
     #[arg(long, value_name = "FILE")]
     weights: Option<PathBuf>,
+    /// Point descriptor of --mode dense: spin images (48-d) or FPFH (33-d).
+    #[arg(long, value_enum, default_value = "spin")]
+    point_features: sgreg_host::dense::PointFeature,
 }
 
 #[derive(Debug, Subcommand)]
@@ -300,7 +303,7 @@ fn run() -> Result<ExitCode> {
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::Bench { pairset, registration, scenes, json } => {
-            let RegistrationArgs { mode, method, weights } = registration;
+            let RegistrationArgs { mode, method, weights, point_features } = registration;
             let mut set = sgreg_host::io::PairSet::open(&pairset)
                 .with_context(|| format!("opening pair set {}", pairset.display()))?;
             if !scenes.is_empty() {
@@ -312,17 +315,24 @@ fn run() -> Result<ExitCode> {
                 indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pairs  {msg}")
                     .expect("valid template"),
             );
-            let results = sgreg_host::bench::run(&set, mode, method, learned.as_ref(), |r| {
-                bar.set_message(format!("{}-{}", r.src, r.reference));
-                bar.inc(1);
-            })?;
+            let results = sgreg_host::bench::run(
+                &set,
+                mode,
+                method,
+                learned.as_ref(),
+                point_features,
+                |r| {
+                    bar.set_message(format!("{}-{}", r.src, r.reference));
+                    bar.inc(1);
+                },
+            )?;
             bar.finish_and_clear();
             let json_report = sgreg_host::bench::to_json(&results);
             emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Register { src, reference, gt, registration, minilm, json, viz } => {
-            let RegistrationArgs { mode, method, weights } = registration;
+            let RegistrationArgs { mode, method, weights, point_features } = registration;
             let dense = mode == sgreg_host::bench::Mode::Dense;
             anyhow::ensure!(
                 !dense || method == sgreg_host::pipeline::CoarseMethod::Learned,
@@ -342,11 +352,12 @@ fn run() -> Result<ExitCode> {
             if dense {
                 // `load_learned` gives a model for the learned method, the only one dense takes.
                 let learned = learned.as_ref().context("dense mode needs the learned model")?;
-                let registration = sgreg_host::dense::register_dense(
+                let registration = sgreg_host::dense::register_dense_with(
                     &src_scene,
                     &ref_scene,
                     &mut workspace,
                     learned,
+                    point_features,
                 )?;
                 let report = sgreg_host::report::dense(&src_scene, &registration, truth.as_ref());
                 emit(&report.text, &report.json, json.as_deref())?;

@@ -69,7 +69,8 @@ impl FeatureCloud {
         }
     }
 
-    fn normal(&mut self, i: usize) -> Vector3<f32> {
+    /// Normal of point `i` (PCA over the normal radius, oriented towards the centroid).
+    pub(super) fn normal(&mut self, i: usize) -> Vector3<f32> {
         if let Some(n) = self.normals[i] {
             return n;
         }
@@ -83,6 +84,16 @@ impl FeatureCloud {
         }
         self.normals[i] = Some(n);
         n
+    }
+
+    /// Points within the feature radius of point `i`, `(index, distance)` by index.
+    pub(super) fn feature_neighbours(&self, i: usize) -> Vec<(usize, f32)> {
+        near(&self.tree, &self.points[i], self.feature_radius)
+    }
+
+    /// The feature radius, metres.
+    pub(super) fn feature_radius(&self) -> f32 {
+        self.feature_radius
     }
 
     /// Index of the cloud point nearest to `p`.

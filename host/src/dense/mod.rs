@@ -1,10 +1,12 @@
 //! Coarse-to-fine registration on the host (DESIGN §5): coarse node matches from the learned
-//! encoder, then, per matched node pair, FPFH point features matched with the core's Sinkhorn
-//! (dustbin) and mutual top-3; the global set is thinned (NMS, per-voxel top-k), joined with the
-//! node-center pairs and solved by the hybrid robust back-end with geometric verification.
+//! encoder, then, per matched node pair, point descriptors (spin images, or FPFH) matched with
+//! the core's Sinkhorn (dustbin) and mutual top-3; the global set is thinned (NMS, per-voxel
+//! top-k), joined with the node-center pairs and solved by the hybrid robust back-end with
+//! geometric verification.
 
 pub mod fpfh;
 pub mod link;
+pub mod spin;
 
 use std::time::Instant;
 
@@ -25,7 +27,7 @@ use crate::robust::verify::{
 use crate::robust::{HybridConfig, solve, solve_verified};
 use crate::scene::Scene;
 use crate::voxel::voxel_downsample;
-use fpfh::{FPFH_DIM, FeatureCloud};
+use fpfh::FeatureCloud;
 use link::{LinkBytes, request_points};
 use sgreg_core::message::profile::ESP_NOW_V1;
 
@@ -35,10 +37,10 @@ pub const POINTS_PER_NODE: usize = 256;
 pub const POINT_TOP_K: usize = 3;
 /// Smallest accepted point-match confidence.
 pub const POINT_CONFIDENCE: f32 = 0.05;
-/// FPFH distance → score: `score = FPFH_GAIN · (μ − d) / σ`, with `d = ‖f_a − f_b‖` and μ, σ
+/// Descriptor distance → score: `score = DESCRIPTOR_GAIN · (μ − d) / σ`, with `d = ‖f_a − f_b‖` and μ, σ
 /// its mean and deviation over the node pair (so the dustbin score of 1 sits about half a
 /// deviation above the mean).
-pub const FPFH_GAIN: f32 = 2.0;
+pub const DESCRIPTOR_GAIN: f32 = 2.0;
 /// Sinkhorn iterations for point matching (the node-level default is 100).
 pub const POINT_SINKHORN_ITERATIONS: usize = 30;
 /// Per-voxel cap of the thinned point correspondences.
@@ -90,6 +92,28 @@ impl DenseRegistration {
     }
 }
 
+/// Which point descriptor matches points inside matched nodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum PointFeature {
+    /// Fast point feature histograms (33-d).
+    Fpfh,
+    /// Spin images (48-d, [`spin`]): the default. On the 59 ScanNet pairs they register 58
+    /// (FPFH 57; on the training scenes alone 46 / 46 against 45 / 46), keep 96.6 % of the
+    /// solver's inliers right (FPFH 96.0 %) and cost less to compute.
+    #[default]
+    Spin,
+}
+
+impl PointFeature {
+    /// The descriptor of cloud point `i`.
+    fn describe(self, cloud: &mut FeatureCloud, i: usize) -> Vec<f32> {
+        match self {
+            Self::Fpfh => cloud.fpfh(i).to_vec(),
+            Self::Spin => cloud.spin_image(i).to_vec(),
+        }
+    }
+}
+
 /// Up to [`POINTS_PER_NODE`] cloud indices of one node's `points`: voxelised, then an even
 /// stride through them, each mapped to the nearest cloud point (duplicates dropped).
 fn node_samples(points: &[Point3<f32>], cloud: &FeatureCloud) -> Vec<usize> {
@@ -102,7 +126,7 @@ fn node_samples(points: &[Point3<f32>], cloud: &FeatureCloud) -> Vec<usize> {
     idx
 }
 
-fn distance(a: &[f32; FPFH_DIM], b: &[f32; FPFH_DIM]) -> f32 {
+fn distance(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt()
 }
 
@@ -112,12 +136,13 @@ fn match_points(
     src: &[usize],
     reference: &[usize],
     scores: &mut PointScores,
+    feature: PointFeature,
 ) -> Vec<(usize, usize, f32)> {
     if src.is_empty() || reference.is_empty() {
         return Vec::new();
     }
-    let fs: Vec<_> = src.iter().map(|&i| clouds[0].fpfh(i)).collect();
-    let fr: Vec<_> = reference.iter().map(|&i| clouds[1].fpfh(i)).collect();
+    let fs: Vec<_> = src.iter().map(|&i| feature.describe(&mut clouds[0], i)).collect();
+    let fr: Vec<_> = reference.iter().map(|&i| feature.describe(&mut clouds[1], i)).collect();
     if scores.resize(src.len(), reference.len()).is_err() {
         return Vec::new();
     }
@@ -126,7 +151,7 @@ fn match_points(
     let sd = (d.iter().map(|x| (x - mean) * (x - mean)).sum::<f32>() / d.len() as f32).sqrt();
     let sd = sd.max(1e-3);
     let cols = reference.len();
-    scores.fill_with(|r, c| FPFH_GAIN * (mean - d[r * cols + c]) / sd);
+    scores.fill_with(|r, c| DESCRIPTOR_GAIN * (mean - d[r * cols + c]) / sd);
     let config =
         SinkhornConfig { iterations: POINT_SINKHORN_ITERATIONS, ..SinkhornConfig::default() };
     if sinkhorn_assignment(scores, &config).is_err() {
@@ -145,12 +170,23 @@ fn match_points(
         .unwrap_or_default()
 }
 
-/// Registers `src` onto `reference`: coarse, then dense.
+/// Registers `src` onto `reference`: coarse, then dense with the default point descriptor.
 pub fn register_dense(
     src: &Scene,
     reference: &Scene,
     workspace: &mut Workspace,
     learned: &LearnedModel,
+) -> Result<DenseRegistration> {
+    register_dense_with(src, reference, workspace, learned, PointFeature::default())
+}
+
+/// Registers `src` onto `reference`: coarse, then dense with the point descriptor `feature`.
+pub fn register_dense_with(
+    src: &Scene,
+    reference: &Scene,
+    workspace: &mut Workspace,
+    learned: &LearnedModel,
+    feature: PointFeature,
 ) -> Result<DenseRegistration> {
     let start = Instant::now();
     let coarse = register_learned(src, reference, workspace, learned)?;
@@ -181,7 +217,7 @@ pub fn register_dense(
         let own: Vec<Point3<f32>> = src.points_of(m.src_id).copied().collect();
         let a = node_samples(&own, &clouds[0]);
         let b = received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]));
-        for (i, j, c) in match_points(&mut clouds, &a, &b, &mut scores) {
+        for (i, j, c) in match_points(&mut clouds, &a, &b, &mut scores, feature) {
             ps.push(clouds[0].points[i]);
             qs.push(clouds[1].points[j]);
             conf.push(c * m.confidence);

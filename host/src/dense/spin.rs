@@ -1,0 +1,102 @@
+//! Spin images (Johnson & Hebert, 1999) on the same cloud, normals and feature radius as FPFH:
+//! the second point descriptor dense matching can use (`--point-features spin`).
+//!
+//! A neighbour `q` of `p` (normal `n`) falls at radial distance `α = |(q − p) × n|` and height
+//! `β = n · (q − p)`; the descriptor is the 2-D histogram of (α, β) over the feature radius,
+//! normalised to sum 100. It needs one normal per point where FPFH needs one per neighbour and
+//! three angles per neighbour pair, and it keeps where a neighbour is (FPFH keeps only angles).
+
+use super::fpfh::FeatureCloud;
+
+/// Radial bins (α ∈ [0, R)).
+pub const RADIAL_BINS: usize = 6;
+/// Height bins (β ∈ [−R, R)).
+pub const HEIGHT_BINS: usize = 8;
+/// Descriptor length.
+pub const SPIN_DIM: usize = RADIAL_BINS * HEIGHT_BINS;
+
+impl FeatureCloud {
+    /// The spin image of point `i`.
+    pub fn spin_image(&mut self, i: usize) -> [f32; SPIN_DIM] {
+        let (p, n) = (self.points[i], self.normal(i));
+        let radius = self.feature_radius();
+        let mut image = [0f32; SPIN_DIM];
+        let mut count = 0usize;
+        for (j, d) in self.feature_neighbours(i) {
+            if j == i {
+                continue;
+            }
+            let offset = self.points[j] - p;
+            let beta = n.dot(&offset);
+            let alpha = (d * d - beta * beta).max(0.0).sqrt();
+            let bin = |x: f32, lo: f32, hi: f32, bins: usize| {
+                (((x - lo) / (hi - lo) * bins as f32).max(0.0) as usize).min(bins - 1)
+            };
+            let a = bin(alpha, 0.0, radius, RADIAL_BINS);
+            let b = bin(beta, -radius, radius, HEIGHT_BINS);
+            image[b * RADIAL_BINS + a] += 1.0;
+            count += 1;
+        }
+        if count > 0 {
+            image.iter_mut().for_each(|v| *v *= 100.0 / count as f32);
+        }
+        image
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Point3, Rotation3, Vector3};
+
+    use super::*;
+
+    /// A 4.7 cm grid on the floor with a box side standing on it (spacings that put no point on
+    /// the 25 cm feature sphere or a bin edge, where rounding would decide).
+    fn scene() -> Vec<Point3<f32>> {
+        const STEP: f32 = 0.047;
+        let mut points = Vec::new();
+        for i in -10..=10 {
+            for j in -10..=10 {
+                points.push(Point3::new(i as f32 * STEP, j as f32 * STEP, 0.0));
+            }
+        }
+        for i in 0..5 {
+            for k in 1..5 {
+                points.push(Point3::new(0.09 + i as f32 * STEP, 0.09, 0.03 + k as f32 * STEP));
+            }
+        }
+        points
+    }
+
+    #[test]
+    fn a_floor_point_far_from_the_box_sees_only_the_plane() {
+        let points = scene();
+        let at =
+            points.iter().position(|p| (p.x + 0.376).abs() < 1e-4 && (p.y + 0.376).abs() < 1e-4);
+        let mut cloud = FeatureCloud::new(points, 0.05);
+        let image = cloud.spin_image(at.unwrap());
+        let sum: f32 = image.iter().sum();
+        assert!((sum - 100.0).abs() < 1e-3, "{sum}");
+        // All neighbours at height 0: the two middle height bins (β just below / above 0).
+        let middle: f32 = image
+            [(HEIGHT_BINS / 2 - 1) * RADIAL_BINS..(HEIGHT_BINS / 2 + 1) * RADIAL_BINS]
+            .iter()
+            .sum();
+        assert!((middle - 100.0).abs() < 1e-3, "{image:?}");
+    }
+
+    #[test]
+    fn spin_images_do_not_change_under_a_rigid_motion() {
+        let points = scene();
+        let at = points.iter().position(|p| p.x.abs() < 1e-6 && p.y.abs() < 1e-6).unwrap();
+        let motion = Rotation3::from_axis_angle(&Vector3::z_axis(), 0.9);
+        let moved: Vec<Point3<f32>> =
+            points.iter().map(|p| motion * p + Vector3::new(3.0, -1.0, 0.5)).collect();
+        let (mut a, mut b) = (FeatureCloud::new(points, 0.05), FeatureCloud::new(moved, 0.05));
+        let (x, y) = (a.spin_image(at), b.spin_image(at));
+        assert!(x.iter().zip(&y).all(|(u, v)| (u - v).abs() < 1e-3), "{x:?}\n{y:?}");
+        // The box next to it puts mass above the floor.
+        let above: f32 = x[(HEIGHT_BINS / 2 + 1) * RADIAL_BINS..].iter().sum();
+        assert!(above > 0.0);
+    }
+}
