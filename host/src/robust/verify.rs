@@ -142,6 +142,8 @@ pub fn verification_score(
 /// freedom to well under a centimetre; pairing every point of a 5 cm room cloud (10–20 k) made
 /// ICP half of the dense registration's time.
 pub const ICP_MAX_SOURCE_POINTS: usize = 3000;
+/// ICP stops when a step's norm (radians and metres together) is below this.
+pub const ICP_STEP_TOLERANCE: f64 = 1e-4;
 
 /// Point-to-plane ICP from `initial`: at most `iterations` linearised Gauss–Newton steps over
 /// nearest-neighbour pairs within `max_distance` (at most [`ICP_MAX_SOURCE_POINTS`] source
@@ -196,7 +198,9 @@ pub fn icp(
             Rotation3::from_scaled_axis(omega),
         );
         t = update * t;
-        if step.norm() < 1e-6 {
+        // Converged: the last step moved by under 0.1 mm / 0.006° (a 10⁻⁶ stop gave the same
+        // dense results on the 59 ScanNet pairs with ≈ 15 % more solve time).
+        if step.norm() < ICP_STEP_TOLERANCE {
             break;
         }
     }
