@@ -66,6 +66,12 @@ pub struct Registration {
 }
 
 impl Registration {
+    /// True when the matches carry center bounds (the registration used
+    /// [`CoarseConfig::center_bounds`]).
+    fn bounded(&self) -> bool {
+        self.matches.iter().any(|m| m.bound_m.is_some())
+    }
+
     /// GNC inliers whose bound is at most [`ACCEPT_TIGHT_BOUND_M`].
     pub fn tight_inliers(&self) -> usize {
         let tight = |m: &&NodeMatch| m.bound_m.is_some_and(|b| b <= ACCEPT_TIGHT_BOUND_M);
@@ -77,7 +83,7 @@ impl Registration {
     /// inliers that are at least [`ACCEPT_MIN_INLIER_RATIO`] of GNC's input.
     pub fn accepted(&self) -> bool {
         let Ok(pose) = &self.pose else { return false };
-        if self.matches.iter().any(|m| m.bound_m.is_some()) {
+        if self.bounded() {
             self.tight_inliers() >= ACCEPT_MIN_TIGHT_INLIERS
         } else {
             pose.inlier_count >= ACCEPT_MIN_INLIERS && pose.inlier_ratio >= ACCEPT_MIN_INLIER_RATIO
@@ -86,8 +92,7 @@ impl Registration {
 
     /// Why [`Self::accepted`] decided as it did, for a person.
     pub fn verdict(&self) -> String {
-        let bounded = self.matches.iter().any(|m| m.bound_m.is_some());
-        match (self.accepted(), bounded) {
+        match (self.accepted(), self.bounded()) {
             (true, true) => format!("accepted ({} tight inliers)", self.tight_inliers()),
             (true, false) => "accepted".to_owned(),
             (false, true) => format!(
@@ -215,7 +220,6 @@ fn node_matches(
     config: &CoarseConfig,
 ) -> Vec<NodeMatch> {
     let [g_src, g_ref] = workspace.graphs();
-    let footprint = |n: &sgreg_core::graph::Node| [n.extent.x, n.extent.y];
     found
         .iter()
         .filter_map(|m| {
@@ -229,7 +233,7 @@ fn node_matches(
                 src_center: a.center,
                 ref_center: b.center,
                 confidence: m.confidence,
-                bound_m: config.center_bounds.map(|rule| rule.bound(footprint(a), footprint(b))),
+                bound_m: config.center_bounds.map(|rule| rule.bound(a.footprint(), b.footprint())),
                 inlier: false,
             })
         })

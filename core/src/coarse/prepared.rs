@@ -125,8 +125,8 @@ impl<const N: usize, const M: usize> PoseBuffers<N, M> {
     }
 
     /// GNC-TLS on the centers of `matches`: `src(i)` and `reference(j)` are the center and
-    /// horizontal box size of the nodes a match names (a missing one keeps the slot's previous center and
-    /// gets the loosest bound). Which matches are inliers is then [`Self::inliers`].
+    /// horizontal box size of the nodes a match names (a missing one keeps the slot's previous
+    /// center and gets the loosest bound). Which matches are inliers is then [`Self::inliers`].
     pub(crate) fn solve(
         &mut self,
         matches: &[Match],

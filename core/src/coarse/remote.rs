@@ -125,7 +125,7 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
             let [x, y, z] = node.center;
             Some((Point3::new(x, y, z), node.footprint))
         };
-        let src = |i: usize| own.get(i).map(|n| (n.center, [n.extent.x, n.extent.y]));
+        let src = |i: usize| own.get(i).map(|n| (n.center, n.footprint()));
         self.buffers.solve(&self.matches, src, reference, config)
     }
 

@@ -125,7 +125,7 @@ impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
     ) -> Result<CoarseResult<M>, CoarseError> {
         let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
         let node = |nodes: &[crate::graph::Node], i: usize| {
-            nodes.get(i).map(|n| (n.center, [n.extent.x, n.extent.y]))
+            nodes.get(i).map(|n| (n.center, n.footprint()))
         };
         self.buffers.solve_owned(matches, |i| node(src, i), |j| node(reference, j), config)
     }

@@ -53,6 +53,12 @@ impl Node {
         Self { id, label, center, extent, covariance: None }
     }
 
+    /// Horizontal box size (length, width), metres: what the coarse message carries of the box
+    /// and what [`CenterBounds`](crate::coarse::CenterBounds) compares.
+    pub fn footprint(&self) -> [f32; 2] {
+        [self.extent.x, self.extent.y]
+    }
+
     /// Half the box diagonal, metres: the published node radius `r = |b| / 2`.
     pub fn half_diagonal(&self) -> f32 {
         0.5 * self.extent.norm()

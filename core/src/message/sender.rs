@@ -6,10 +6,9 @@ use core::fmt;
 use super::auth::MacKey;
 use super::frame::{FrameError, FrameWriter};
 use super::profile::Profile;
-use super::wire::WeightsTag;
 use super::wire::{
     Bytes, FLAG_DELTA, FLAG_LAST, FORMAT_VERSION, FrameHeader, NodeMeta, NodePart, NodeRecord,
-    PARTS_SHIFT, RecordError, VERSION_SHIFT, feature_bytes,
+    PARTS_SHIFT, RecordError, VERSION_SHIFT, WeightsTag, feature_bytes,
 };
 use crate::encode::{FEATURE, Feature};
 use crate::graph::Node;
@@ -126,7 +125,7 @@ impl<const N: usize> CoarseSender<N> {
 
     fn changed(&self, node: &Node, feature: &Feature) -> bool {
         let center = [node.center.x, node.center.y, node.center.z];
-        let footprint = [node.extent.x, node.extent.y];
+        let footprint = node.footprint();
         let distance2 =
             |a: &[f32], b: &[f32]| -> f32 { a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum() };
         let threshold2 = self.config.center_threshold_m * self.config.center_threshold_m;
@@ -142,9 +141,9 @@ impl<const N: usize> CoarseSender<N> {
     }
 
     /// Makes the next message from `nodes` and their `features` (same order) and hands each
-    /// frame to `emit`. `time_s` is the header time (seconds, wrapping at 256); `signer` is the key and the current time
-    /// in 10 µs units (frame timestamps are made strictly increasing from it). `buf` must hold
-    /// one frame of `profile`.
+    /// frame to `emit`. `time_s` is the header time (seconds, wrapping at 256); `signer` is the
+    /// key and the current time in 10 µs units (frame timestamps are made strictly increasing
+    /// from it). `buf` must hold one frame of `profile`.
     #[allow(clippy::too_many_arguments)]
     pub fn send(
         &mut self,
@@ -166,8 +165,7 @@ impl<const N: usize> CoarseSender<N> {
         for (i, (node, feature)) in nodes.iter().zip(features).enumerate() {
             if full || self.changed(node, feature) {
                 let center = [node.center.x, node.center.y, node.center.z];
-                let footprint = [node.extent.x, node.extent.y];
-                let meta = NodeMeta::new(node.id, center, footprint, feature.scale)
+                let meta = NodeMeta::new(node.id, center, node.footprint(), feature.scale)
                     .map_err(SendError::Record)?;
                 chosen.push((meta, i)).map_err(|_| SendError::Capacity)?;
             }
@@ -241,7 +239,7 @@ impl<const N: usize> CoarseSender<N> {
             let entry = Sent {
                 id: meta.id,
                 center: [node.center.x, node.center.y, node.center.z],
-                footprint: [node.extent.x, node.extent.y],
+                footprint: node.footprint(),
                 feature,
             };
             match self.sent.iter_mut().find(|s| s.id == meta.id) {

@@ -121,7 +121,7 @@ pub fn gnc_tls(
                 .iter()
                 .enumerate()
                 .map(|(i, w)| {
-                    let r = residual(&transform, i) / scale(i);
+                    let r = config.residual.of(pairs, &transform, i);
                     w * r * r
                 })
                 .sum();
