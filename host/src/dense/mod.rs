@@ -37,9 +37,9 @@ pub const POINTS_PER_NODE: usize = 256;
 pub const POINT_TOP_K: usize = 3;
 /// Smallest accepted point-match confidence.
 pub const POINT_CONFIDENCE: f32 = 0.05;
-/// Descriptor distance → score: `score = DESCRIPTOR_GAIN · (μ − d) / σ`, with `d = ‖f_a − f_b‖` and μ, σ
-/// its mean and deviation over the node pair (so the dustbin score of 1 sits about half a
-/// deviation above the mean).
+/// Descriptor distance → score: `score = DESCRIPTOR_GAIN · (μ − d) / σ`, with
+/// `d = ‖f_a − f_b‖` and μ, σ its mean and deviation over the node pair (so the dustbin score
+/// of 1 sits about half a deviation above the mean).
 pub const DESCRIPTOR_GAIN: f32 = 2.0;
 /// Sinkhorn iterations for point matching (the node-level default is 100).
 pub const POINT_SINKHORN_ITERATIONS: usize = 30;
