@@ -243,6 +243,13 @@ impl<'a> Linear<'a> {
         let start = (8 + 17 * self.outputs).next_multiple_of(4) + c * self.inputs;
         self.body.get(start..start + self.inputs).unwrap_or(&[])
     }
+
+    /// All weights, channel after channel (`outputs × inputs` i8 stored as bytes).
+    #[inline]
+    pub fn weights(&self) -> &'a [u8] {
+        let start = (8 + 17 * self.outputs).next_multiple_of(4);
+        self.body.get(start..).unwrap_or(&[])
+    }
 }
 
 /// The label table (`LTAB`): each label's int8 contribution to x⁰ (bias included).

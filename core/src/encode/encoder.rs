@@ -3,7 +3,8 @@
 use sgreg_weights::{LayerId, Linear, Model};
 
 use super::quant::{
-    dot, dot_i8, dot_i16, requantize_i8, round_i8, round_i16, rounding_divide_by_pot,
+    MATVEC_INPUTS, dot, dot_i16, matvec_64, pack_inputs, requantize_i8, round_i8, round_i16,
+    rounding_divide_by_pot,
 };
 use super::sinusoid::{PER_SCALAR, TRIPLET_EMBEDDING, embed_scalar};
 use crate::graph::{SceneGraph, Triplets};
@@ -21,6 +22,9 @@ pub const BOX_HIDDEN: usize = 16;
 pub const BOX_DIM: usize = 8;
 /// Geometric embedding of a triplet.
 pub const GEOMETRY: usize = TRIPLET_EMBEDDING;
+
+// The neighbour terms and the projection run through the 64-input kernel.
+const _: () = assert!(X0 == MATVEC_INPUTS && QKV == MATVEC_INPUTS);
 
 /// Why a graph could not be encoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -189,9 +193,12 @@ impl NeighbourCache {
                 // The bias is added once per triplet: with the first neighbour's term.
                 let layer =
                     model.layer(if side == Side::First { LayerId::TriJ } else { LayerId::TriK });
-                for (c, t) in self.terms[entry].iter_mut().enumerate() {
-                    let bias = if side == Side::First { layer.bias(c) } else { 0 };
-                    *t = bias.wrapping_add(dot_i8(layer.row(c), x0));
+                let terms = &mut self.terms[entry];
+                matvec_64(layer.weights(), &pack_inputs(x0), terms);
+                if side == Side::First {
+                    for (c, t) in terms.iter_mut().enumerate() {
+                        *t = t.wrapping_add(layer.bias(c));
+                    }
                 }
                 entry
             }
@@ -507,11 +514,13 @@ fn dot_i8_i8(a: &[i8], b: &[i8]) -> i32 {
 fn project(x0: &[i8; X0], message: &[i16; QKV], model: &Model<'_>) -> Feature {
     let (prj_0, prj_m) = (model.layer(LayerId::Prj0), model.layer(LayerId::PrjM));
     let shift_m = u32::from(model.dims.shift_m);
+    let (mut from_x0, mut from_m) = ([0i32; FEATURE], [0i32; FEATURE]);
+    matvec_64(prj_0.weights(), &pack_inputs(x0), &mut from_x0);
+    matvec_64(prj_m.weights(), &pack_inputs(message), &mut from_m);
     let mut real = [0.0f32; FEATURE];
     for (c, r) in real.iter_mut().enumerate() {
-        let from_x0 = dot_i8(prj_0.row(c), x0);
-        let from_m = rounding_divide_by_pot(dot_i16(prj_m.row(c), message), shift_m);
-        let acc = prj_0.bias(c).wrapping_add(from_x0).wrapping_add(from_m);
+        let from_m = rounding_divide_by_pot(from_m[c], shift_m);
+        let acc = prj_0.bias(c).wrapping_add(from_x0[c]).wrapping_add(from_m);
         *r = acc as f32 * (model.dims.x0_scale * prj_0.weight_scale(c));
     }
     let peak = real.iter().fold(0.0f32, |m, v| m.max(libm::fabsf(*v)));

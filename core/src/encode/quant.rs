@@ -81,6 +81,81 @@ pub fn dot_i16(weights: &[u8], inputs: &[i16]) -> i32 {
     dot_lanes(weights, inputs)
 }
 
+/// Inputs per row of [`matvec_64`].
+pub const MATVEC_INPUTS: usize = 64;
+
+/// 64 inputs widened to i16 and packed two per word (even index in the low half): loaded once
+/// per anchor or node, then shared by every row of [`matvec_64`].
+pub type PackedInputs = [u32; MATVEC_INPUTS / 2];
+
+/// `x` packed for [`matvec_64`].
+#[inline]
+pub fn pack_inputs<T: Copy + Into<i16>>(x: &[T; MATVEC_INPUTS]) -> PackedInputs {
+    core::array::from_fn(|k| {
+        let (lo, hi) = (x[2 * k].into(), x[2 * k + 1].into());
+        u32::from(lo as u16) | (u32::from(hi as u16) << 16)
+    })
+}
+
+/// `acc + w0 · low(pair) + w1 · high(pair)`: one 16-bit multiply-accumulate per weight
+/// (`SMLABB` / `SMLATB` on a Cortex-M4) after a sign-extending byte load.
+#[inline(always)]
+fn mac_pair(acc: i32, w0: u8, w1: u8, pair: u32) -> i32 {
+    acc.wrapping_add(i32::from(w0 as i8) * i32::from(pair as u16 as i16))
+        .wrapping_add(i32::from(w1 as i8) * ((pair as i32) >> 16))
+}
+
+/// `out[c] = Σ_i w[c][i] · x[i]` over the int8 rows of `weights` (row-major, 64 per row) for
+/// `c < out.len()`; rows missing from `weights` give 0.
+///
+/// The sums are exact wrapping integers, so every kernel gives the same bits; each target
+/// gets the faster one: [`matvec_64_paired`] on Arm, where it takes about 2.6 instructions per
+/// multiply-add on a Cortex-M4 against about 5.5 for [`matvec_64_rows`] (measured in QEMU),
+/// and [`matvec_64_rows`] elsewhere, whose 16-lane dot products vectorise on x86-64 (the paired
+/// kernel is 1.5× slower there).
+#[inline]
+pub fn matvec_64(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
+    if cfg!(target_arch = "arm") {
+        matvec_64_paired(weights, x, out);
+    } else {
+        matvec_64_rows(weights, x, out);
+    }
+}
+
+/// [`matvec_64`] one row at a time with [`dot_lanes`].
+pub fn matvec_64_rows(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
+    let inputs: [i16; MATVEC_INPUTS] =
+        core::array::from_fn(|i| (x[i / 2] >> (16 * (i % 2))) as u16 as i16);
+    for (c, o) in out.iter_mut().enumerate() {
+        let row = weights.get(c * MATVEC_INPUTS..(c + 1) * MATVEC_INPUTS).unwrap_or(&[]);
+        *o = dot_lanes(row, &inputs);
+    }
+}
+
+/// [`matvec_64`] two rows per pass, sharing each load of an input pair.
+pub fn matvec_64_paired(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
+    let (row_pairs, _) = weights.as_chunks::<{ 2 * MATVEC_INPUTS }>();
+    let (out_pairs, _) = out.as_chunks_mut::<2>();
+    let paired = 2 * out_pairs.len().min(row_pairs.len());
+    for (rows, o) in row_pairs.iter().zip(out_pairs.iter_mut()) {
+        let (r0, r1) = rows.split_at(MATVEC_INPUTS);
+        let (w0, _) = r0.as_chunks::<2>();
+        let (w1, _) = r1.as_chunks::<2>();
+        let (mut a0, mut a1) = (0i32, 0i32);
+        for ((p0, p1), &pair) in w0.iter().zip(w1).zip(x) {
+            a0 = mac_pair(a0, p0[0], p0[1], pair);
+            a1 = mac_pair(a1, p1[0], p1[1], pair);
+        }
+        *o = [a0, a1];
+    }
+    // An odd last row, and rows missing from `weights` (0).
+    for (c, o) in out.iter_mut().enumerate().skip(paired) {
+        let row = weights.get(c * MATVEC_INPUTS..(c + 1) * MATVEC_INPUTS).unwrap_or(&[]);
+        let (w, _) = row.as_chunks::<2>();
+        *o = w.iter().zip(x).fold(0, |acc, (p, &pair)| mac_pair(acc, p[0], p[1], pair));
+    }
+}
+
 /// `round(x)` (ties away from zero) saturated to `[lo, hi]`, NaN → 0: the same integer as
 /// `libm::roundf(x)` saturated, without its bit manipulation (≈ 40 instructions a call on a
 /// Cortex-M4). Clamping first keeps `|c| < 2²⁴`, where `c − trunc(c)` is exact.
@@ -107,6 +182,37 @@ pub fn round_i8(x: f32) -> i8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn both_matvec_kernels_equal_plain_dot_products() {
+        // A fixed LCG: full-range bytes, including -128 (the kernels must not assume ±127).
+        let mut state = 0x2545_f491_u32;
+        let mut next = move || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 24) as u8
+        };
+        let weights: [u8; 7 * MATVEC_INPUTS] = core::array::from_fn(|_| next());
+        let x8: [i8; MATVEC_INPUTS] = core::array::from_fn(|_| next() as i8);
+        let x16: [i16; MATVEC_INPUTS] =
+            core::array::from_fn(|_| i16::from_le_bytes([next(), next()]));
+        for packed in [pack_inputs(&x8), pack_inputs(&x16)] {
+            let unpacked: [i16; MATVEC_INPUTS] =
+                core::array::from_fn(|i| (packed[i / 2] >> (16 * (i % 2))) as u16 as i16);
+            // 7 rows into 8 outputs: an odd row and a row missing from the weights.
+            let expected: [i32; 8] = core::array::from_fn(|c| {
+                let row = weights.get(c * MATVEC_INPUTS..(c + 1) * MATVEC_INPUTS);
+                row.map_or(0, |row| {
+                    row.iter().zip(unpacked).map(|(&w, x)| i32::from(w as i8) * i32::from(x)).sum()
+                })
+            });
+            let (mut paired, mut rows) = ([0; 8], [0; 8]);
+            matvec_64_paired(&weights, &packed, &mut paired);
+            matvec_64_rows(&weights, &packed, &mut rows);
+            assert_eq!(paired, expected);
+            assert_eq!(rows, expected);
+        }
+        assert_eq!(pack_inputs(&x8)[0] as u16 as i16, i16::from(x8[0]));
+    }
 
     /// The reference: libm's `roundf`, saturated by `as`.
     fn reference(x: f32) -> (i16, i8) {
