@@ -94,3 +94,37 @@ fn the_shipped_encoder_registers_unseen_synthetic_pairs() {
     assert!(successes >= 15, "{successes} of 20 synthetic pairs registered");
     assert_eq!(false_accepts, 0, "accepted registrations that are wrong");
 }
+
+#[test]
+fn the_geometric_table_gives_the_features_of_the_exact_term() {
+    use sgreg_core::encode::{EncoderScratch, encode};
+    use sgreg_host::model::dataset::{K, graph_of};
+    use sgreg_host::pipeline::NODES;
+
+    let mut learned = LearnedModel::shipped().unwrap();
+    let tabulated = sgreg_weights::shipped().unwrap();
+    assert!(tabulated.geometry.is_some(), "the shipped weights carry the table");
+    let mut exact = tabulated;
+    exact.geometry = None;
+    let pairs = generate(&SynthConfig { seed: 515, pairs: 4, ..Default::default() });
+    let mut scratch = Box::new(EncoderScratch::<NODES, K>::new());
+    let (mut nodes, mut worst, mut differ) = (0, 1.0f64, 0);
+    for scene in pairs.iter().flat_map(|p| [&p.src, &p.reference]) {
+        let (graph, triplets) = graph_of(scene, &mut learned.vocabulary, &learned.classes).unwrap();
+        let a = encode(&graph, &triplets, &tabulated, &mut scratch).unwrap();
+        let b = encode(&graph, &triplets, &exact, &mut scratch).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            let dot: f64 =
+                x.values.iter().zip(&y.values).map(|(&p, &q)| f64::from(p) * f64::from(q)).sum();
+            let norm = |v: &[i8; 128]| v.iter().map(|&p| f64::from(p).powi(2)).sum::<f64>().sqrt();
+            worst = worst.min(dot / (norm(&x.values) * norm(&y.values)));
+            differ += usize::from(x.values != y.values);
+            nodes += 1;
+        }
+    }
+    assert!(nodes > 50, "{nodes} nodes");
+    // Interpolation moves the term by ≤ 5.5e-4 of its range: a few int8 steps at most.
+    assert!(worst >= 0.999, "worst feature cosine {worst} over {nodes} nodes");
+    // … but it does move it: the table is really used.
+    assert!(differ > 0, "the table and the exact term gave identical features");
+}

@@ -25,6 +25,9 @@
 //!   contribution to x⁰ (bias included) at the x⁰ scale;
 //! - one [`Linear`] section per layer, tagged by [`LayerId`]: `BOX1`, `BOX2`, `X0BX`, `TRIJ`,
 //!   `TRIK`, `TRIG`, `PRJ0`, `PRJM`.
+//!
+//! One optional section (readers without it fall back to `TRIG` itself):
+//! - `GTAB`: [`GeometryTable`], `TRIG`'s term tabulated over each scalar of a triplet.
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -35,9 +38,11 @@ extern crate std;
 pub mod write;
 
 mod format;
+mod geometry;
 mod view;
 
 pub use format::{FORMAT_VERSION, FormatError, HEADER_LEN, MAGIC};
+pub use geometry::{GEOMETRY_HEADER_LEN, GEOMETRY_TAG, GeometryBlock, GeometryTable};
 pub use view::{Dims, LabelNames, LabelTable, LayerId, Linear, Model};
 
 /// The shipped model, trained by `sgreg train --out weights/data` (see the README).

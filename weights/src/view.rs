@@ -1,6 +1,7 @@
 //! Zero-copy views of the sections of a checked weights blob.
 
 use crate::format::{FormatError, digest, le, payload, section};
+use crate::geometry::{GEOMETRY_TAG, GeometryTable};
 
 /// The model's dimensions (`DIMS` section, 28 bytes).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -366,6 +367,8 @@ pub struct Model<'a> {
     pub labels: LabelTable<'a>,
     /// Layers in [`LayerId::ALL`] order.
     layers: [Linear<'a>; 8],
+    /// The tabulated geometric term (`GTAB`), when the file has one.
+    pub geometry: Option<GeometryTable<'a>>,
     /// SHA-256 of the payload.
     pub hash: [u8; 32],
 }
@@ -390,7 +393,12 @@ impl<'a> Model<'a> {
             }
             *slot = layer;
         }
-        Ok(Self { meta, dims, names, labels, layers, hash: digest(payload) })
+        let geometry = match section(payload, GEOMETRY_TAG) {
+            Ok(body) => Some(GeometryTable::parse(body, 3 * dims.qkv)?),
+            Err(FormatError::MissingSection { .. }) => None,
+            Err(e) => return Err(e),
+        };
+        Ok(Self { meta, dims, names, labels, layers, geometry, hash: digest(payload) })
     }
 
     /// The layer `id`.

@@ -42,6 +42,35 @@ pub struct ModelData {
     pub table: Vec<Vec<i8>>,
     /// Layers in [`LayerId::ALL`] order.
     pub layers: Vec<LinearData>,
+    /// The optional `GTAB` section.
+    pub geometry: Option<GeometryTableData>,
+}
+
+/// A `GTAB` section to write (see [`crate::GeometryTable`] for the layout).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeometryTableData {
+    /// Rows of the cosine block.
+    pub cos_entries: usize,
+    /// Rows of each distance block.
+    pub distance_entries: usize,
+    /// Metres between two distance rows.
+    pub distance_step_m: f32,
+    /// Values per row.
+    pub channels: usize,
+    /// `(cos_entries + 2 · distance_entries) × channels` values, block after block.
+    pub values: Vec<i16>,
+}
+
+fn geometry_body(g: &GeometryTableData) -> Vec<u8> {
+    let mut b = Vec::new();
+    for v in [g.cos_entries, g.distance_entries, g.channels, 0] {
+        b.extend_from_slice(&(v as u16).to_le_bytes());
+    }
+    b.extend_from_slice(&g.distance_step_m.to_le_bytes());
+    for v in &g.values {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b
 }
 
 fn push_section(out: &mut Vec<u8>, tag: [u8; 4], body: &[u8]) {
@@ -91,6 +120,9 @@ pub fn to_bytes(model: &ModelData) -> Vec<u8> {
     for (id, layer) in LayerId::ALL.iter().zip(&model.layers) {
         push_section(&mut payload, id.tag(), &linear_body(layer));
     }
+    if let Some(geometry) = &model.geometry {
+        push_section(&mut payload, crate::GEOMETRY_TAG, &geometry_body(geometry));
+    }
     with_header(payload)
 }
 
@@ -131,6 +163,38 @@ pub fn with_extra_labels(
         rest = rest.get((8 + len).next_multiple_of(4)..).unwrap_or(&[]);
     }
     Ok(with_header(out))
+}
+
+/// `blob` with its `GTAB` section set to `geometry` (added, or replacing the old one); every
+/// other section is copied unchanged, the hash is recomputed.
+pub fn with_geometry(
+    blob: &[u8],
+    geometry: &GeometryTableData,
+) -> Result<Vec<u8>, crate::FormatError> {
+    let model = crate::Model::parse(blob)?;
+    let expected = crate::GeometryTable::body_len(
+        geometry.cos_entries,
+        geometry.distance_entries,
+        geometry.channels,
+    ) - crate::GEOMETRY_HEADER_LEN;
+    if geometry.channels != 3 * model.dims.qkv || 2 * geometry.values.len() != expected {
+        return Err(crate::FormatError::ShapeMismatch { tag: crate::GEOMETRY_TAG });
+    }
+    let mut out = Vec::new();
+    let mut rest = &blob[crate::HEADER_LEN..];
+    while rest.len() >= 8 {
+        let tag = [rest[0], rest[1], rest[2], rest[3]];
+        let len = u32::from_le_bytes([rest[4], rest[5], rest[6], rest[7]]) as usize;
+        let body = rest.get(8..8 + len).ok_or(crate::FormatError::TruncatedSection { tag })?;
+        if tag != crate::GEOMETRY_TAG {
+            push_section(&mut out, tag, body);
+        }
+        rest = rest.get((8 + len).next_multiple_of(4)..).unwrap_or(&[]);
+    }
+    push_section(&mut out, crate::GEOMETRY_TAG, &geometry_body(geometry));
+    let written = with_header(out);
+    crate::Model::parse(&written)?;
+    Ok(written)
 }
 
 fn names_body(names: &[String]) -> Vec<u8> {

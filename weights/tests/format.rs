@@ -80,3 +80,44 @@ fn arbitrary_bytes_never_panic() {
         assert!(Model::parse(&blob).is_err(), "truncated at {cut}");
     }
 }
+
+#[test]
+fn the_geometric_table_is_checked_and_can_be_replaced() {
+    let model = shipped().expect("shipped weights parse");
+    let table = model.geometry.expect("the shipped weights carry GTAB");
+    assert_eq!(table.channels(), 3 * model.dims.qkv);
+    assert_eq!(table.row(sgreg_weights::GeometryBlock::Cos, 0).len(), 2 * table.channels());
+    assert!(table.row(sgreg_weights::GeometryBlock::Cos, table.cos_entries()).is_empty());
+
+    // A GTAB whose size disagrees with its header, with a valid hash: a typed error.
+    let mut blob = SHIPPED.to_vec();
+    let at = blob.windows(4).position(|w| w == b"GTAB").expect("GTAB section");
+    blob[at + 8] = blob[at + 8].wrapping_add(1); // cos_entries
+    rehash(&mut blob);
+    assert_eq!(Model::parse(&blob), Err(FormatError::BadSection { tag: *b"GTAB" }));
+}
+
+#[cfg(feature = "write")]
+#[test]
+fn replacing_the_geometric_table_keeps_every_other_section() {
+    let model = shipped().expect("shipped weights parse");
+    let table = model.geometry.expect("the shipped weights carry GTAB");
+    let data = sgreg_weights::write::GeometryTableData {
+        cos_entries: 2,
+        distance_entries: 3,
+        distance_step_m: 0.5,
+        channels: table.channels(),
+        values: (0..(2 + 2 * 3) * table.channels()).map(|v| v as i16).collect(),
+    };
+    let replaced = sgreg_weights::write::with_geometry(SHIPPED, &data).expect("replaced");
+    let parsed = Model::parse(&replaced).expect("the new blob parses");
+    let new_table = parsed.geometry.expect("GTAB");
+    assert_eq!((new_table.cos_entries(), new_table.distance_entries()), (2, 3));
+    let second = new_table.row(sgreg_weights::GeometryBlock::SecondDistance, 2);
+    let last = (2 + 2 * 3) * table.channels() - 1;
+    assert_eq!(&second[second.len() - 2..], &(last as i16).to_le_bytes());
+    assert_eq!(parsed.labels.len(), model.labels.len());
+    // A table of the wrong width is refused.
+    let narrow = sgreg_weights::write::GeometryTableData { channels: 5, ..data };
+    assert!(sgreg_weights::write::with_geometry(SHIPPED, &narrow).is_err());
+}

@@ -1,12 +1,13 @@
 //! The int8 encoder: scene graph + triplets + weights → one int8 feature per node.
 
-use sgreg_weights::{LayerId, Linear, Model};
+use sgreg_weights::{GeometryBlock, LayerId, Linear, Model};
 
+use super::geometry::{Term, term};
 use super::quant::{
-    MATVEC_INPUTS, dot, dot_i16, matvec_64, pack_inputs, requantize_i8, round_i8, round_i16,
+    MATVEC_INPUTS, dot, matvec_64, pack_inputs, requantize_i8, round_i8, round_i16,
     rounding_divide_by_pot,
 };
-use super::sinusoid::{PER_SCALAR, TRIPLET_EMBEDDING, embed_scalar};
+use super::sinusoid::{PER_SCALAR, TRIPLET_EMBEDDING};
 use crate::graph::{SceneGraph, Triplets};
 use crate::math::exp;
 
@@ -208,15 +209,15 @@ impl NeighbourCache {
     }
 }
 
-/// The quantized geometric inputs of the current anchor's triplets.
+/// The geometric inputs of the current anchor's triplets.
 #[derive(Debug, Clone)]
 struct AnchorGeometry<const K: usize> {
-    /// i16 `g(cos_xy)` of each triplet.
-    cos: [[i16; PER_SCALAR]; K],
-    /// Distinct first neighbours with their i16 `g(d_ij)`.
-    first: [(usize, [i16; PER_SCALAR]); K],
-    /// Distinct second neighbours with their i16 `g(d_ik)`.
-    second: [(usize, [i16; PER_SCALAR]); K],
+    /// The `cos_xy` term of each triplet.
+    cos: [Term; K],
+    /// Distinct first neighbours with their `d_ij` term.
+    first: [(usize, Term); K],
+    /// Distinct second neighbours with their `d_ik` term.
+    second: [(usize, Term); K],
     /// Index into `first` of each triplet's `j`.
     slot_j: [usize; K],
     /// Index into `second` of each triplet's `k`.
@@ -226,29 +227,21 @@ struct AnchorGeometry<const K: usize> {
 impl<const K: usize> AnchorGeometry<K> {
     const fn new() -> Self {
         Self {
-            cos: [[0; PER_SCALAR]; K],
-            first: [(0, [0; PER_SCALAR]); K],
-            second: [(0, [0; PER_SCALAR]); K],
+            cos: [Term::Exact([0; PER_SCALAR]); K],
+            first: [(0, Term::Exact([0; PER_SCALAR])); K],
+            second: [(0, Term::Exact([0; PER_SCALAR])); K],
             slot_j: [0; K],
             slot_k: [0; K],
         }
     }
 }
 
-/// `g(s)` quantized to i16 at `unit`.
-fn quantized_embedding(s: f32, unit: f32) -> [i16; PER_SCALAR] {
-    let mut g = [0.0; PER_SCALAR];
-    embed_scalar(s, &mut g);
-    g.map(|v| round_i16(v / unit))
-}
-
-/// The slot of `node` in `slots[..*used]`, adding it with `g(distance)` when new (at most K
+/// The slot of `node` in `slots[..*used]`, adding it with its `term` when new (at most K
 /// distinct nodes: one per triplet).
 fn slot_of<const K: usize>(
     node: usize,
-    distance: f32,
-    unit: f32,
-    slots: &mut [(usize, [i16; PER_SCALAR]); K],
+    term: impl FnOnce() -> Term,
+    slots: &mut [(usize, Term); K],
     used: &mut usize,
 ) -> usize {
     if let Some(at) = slots.iter().take(*used).position(|(n, _)| *n == node) {
@@ -256,7 +249,7 @@ fn slot_of<const K: usize>(
     }
     let at = *used;
     if let Some(slot) = slots.get_mut(at) {
-        *slot = (node, quantized_embedding(distance, unit));
+        *slot = (node, term());
         *used += 1;
     }
     at
@@ -375,62 +368,55 @@ fn attend<const N: usize, const K: usize>(
     let tri_g = model.layer(LayerId::TriG);
     let shift_g = u32::from(model.dims.shift_g);
     let g_unit = model.dims.x0_scale / (1u32 << shift_g) as f32;
+    let table = model.geometry.as_ref();
     let own = triplets.of(i);
     let count = own.len().min(K);
-    // The geometric term splits by input block: `g(cos)` belongs to the triplet, while `g(d_ij)`
-    // and `g(d_ik)` depend on one neighbour only, so they are computed once per distinct
-    // neighbour in that slot (integer sums: the same accumulator as one 48-wide dot). Then the
-    // loop runs channel by channel over the triplets, reading each weight row once per anchor.
+    // The geometric term splits by input block: `cos` belongs to the triplet, while `d_ij` and
+    // `d_ik` depend on one neighbour only, so their terms are evaluated once per distinct
+    // neighbour in that slot. Then the loop runs channel by channel over the triplets.
     let geometry = &mut scratch.geometry;
     let (mut distinct_j, mut distinct_k) = (0usize, 0usize);
     for (at, t) in own.iter().take(count).enumerate() {
         let (j, k) = (usize::from(t.j), usize::from(t.k));
         let shape = t.geometry(graph, i).ok_or(EncodeError::TripletsMismatch)?;
-        geometry.cos[at] = quantized_embedding(shape.cos_xy, g_unit);
-        geometry.slot_j[at] = slot_of(j, shape.d_ij, g_unit, &mut geometry.first, &mut distinct_j);
-        geometry.slot_k[at] = slot_of(k, shape.d_ik, g_unit, &mut geometry.second, &mut distinct_k);
+        geometry.cos[at] = term(table, GeometryBlock::Cos, shape.cos_xy, g_unit);
+        let first = || term(table, GeometryBlock::FirstDistance, shape.d_ij, g_unit);
+        geometry.slot_j[at] = slot_of(j, first, &mut geometry.first, &mut distinct_j);
+        let second = || term(table, GeometryBlock::SecondDistance, shape.d_ik, g_unit);
+        geometry.slot_k[at] = slot_of(k, second, &mut geometry.second, &mut distinct_k);
     }
-    // Pass 1, channel by channel: the geometric term of every triplet.
-    let mut from_first = [0i32; K];
-    let mut from_second = [0i32; K];
-    for c in 0..3 * QKV {
-        let row = tri_g.row(c);
-        let (row_cos, rest) = row.split_at(PER_SCALAR.min(row.len()));
-        let (row_ij, row_ik) = rest.split_at(PER_SCALAR.min(rest.len()));
-        for (out, (_, g)) in from_first.iter_mut().zip(&geometry.first).take(distinct_j) {
-            *out = dot_i16(row_ij, g);
-        }
-        for (out, (_, g)) in from_second.iter_mut().zip(&geometry.second).take(distinct_k) {
-            *out = dot_i16(row_ik, g);
-        }
-        for at in 0..count {
-            let raw = dot_i16(row_cos, &geometry.cos[at])
-                .wrapping_add(from_first.get(geometry.slot_j[at]).copied().unwrap_or(0))
-                .wrapping_add(from_second.get(geometry.slot_k[at]).copied().unwrap_or(0));
-            if let Some(slot) = scratch.qkv.get_mut(at) {
-                slot[c] = rounding_divide_by_pot(raw, shift_g) as u32;
-            }
-        }
+    // Pass 1: each triplet's accumulators start at its cosine term.
+    let geometry = &scratch.geometry;
+    for (acc, cos) in scratch.qkv.iter_mut().zip(&geometry.cos).take(count) {
+        cos.source(table, GeometryBlock::Cos).write_row(tri_g, GeometryBlock::Cos, shift_g, acc);
     }
     scratch.neighbours.begin_anchor();
-    // Pass 2, neighbour by neighbour: add its x⁰ terms to the triplets it belongs to (wrapping
-    // integer sums, so the order does not matter).
-    let slots = [(Side::First, distinct_j), (Side::Second, distinct_k)];
-    for (side, distinct) in slots {
+    // Pass 2, neighbour by neighbour: its distance term plus its x⁰ terms, added to the
+    // triplets it belongs to (wrapping integer sums, so the order does not matter).
+    let slots = [
+        (Side::First, GeometryBlock::FirstDistance, distinct_j),
+        (Side::Second, GeometryBlock::SecondDistance, distinct_k),
+    ];
+    for (side, block, distinct) in slots {
         let (nodes, of_triplet) = match side {
             Side::First => (&geometry.first, &geometry.slot_j),
             Side::Second => (&geometry.second, &geometry.slot_k),
         };
-        for (slot, &(node, _)) in nodes.iter().enumerate().take(distinct) {
-            let Some(x0) = scratch.x0.get(node) else {
+        for (slot, (node, distance)) in nodes.iter().enumerate().take(distinct) {
+            let Some(x0) = scratch.x0.get(*node) else {
                 return Err(EncodeError::TripletsMismatch);
             };
-            let terms = scratch.neighbours.get(node, side, x0, model, i, triplets);
+            let mut row = [0u32; 3 * QKV];
+            distance.source(table, block).write_row(tri_g, block, shift_g, &mut row);
+            let terms = scratch.neighbours.get(*node, side, x0, model, i, triplets);
+            for (r, t) in row.iter_mut().zip(terms) {
+                *r = (*r as i32).wrapping_add(*t) as u32;
+            }
             for (acc, _) in
                 scratch.qkv.iter_mut().zip(of_triplet).take(count).filter(|(_, s)| **s == slot)
             {
-                for (a, t) in acc.iter_mut().zip(terms) {
-                    *a = (*a as i32).wrapping_add(*t) as u32;
+                for (a, r) in acc.iter_mut().zip(&row) {
+                    *a = a.wrapping_add(*r);
                 }
             }
         }

@@ -17,6 +17,7 @@
 //! `+ − × ÷` in a fixed order and so give the same bits on x86-64 and thumbv7em.
 
 mod encoder;
+pub mod geometry;
 pub mod quant;
 pub mod sinusoid;
 

@@ -3,6 +3,7 @@
 
 pub mod compare;
 pub mod dataset;
+pub mod geometry_table;
 pub mod net;
 pub mod quantize;
 pub mod run;

@@ -234,8 +234,9 @@ pub fn quantize(
         names: vocabulary.names.clone(),
         table,
         layers: vec![box1, box2, x0_box, tri_j, tri_k, tri_g, prj_0, prj_m],
+        geometry: None,
     };
-    let bytes = to_bytes(&model);
+    let bytes = super::geometry_table::with_geometry_table(&to_bytes(&model))?;
     let parsed = sgreg_weights::Model::parse(&bytes);
     ensure!(parsed.is_ok(), "the written weights do not parse: {parsed:?}");
     Ok(bytes)
