@@ -22,8 +22,15 @@ pub const DISTANCE_ENTRIES: usize = 81;
 const FRACTION_BITS: u32 = 8;
 
 /// How the term of one scalar is evaluated.
+///
+/// `Exact` comes first with tag 0 (`repr(u8)`), so `Exact([0; 16])`, the encoder scratch's
+/// initial value, is all zero bytes and a firmware's scratch stays in `.bss` rather than
+/// taking its size again in flash as `.data`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(u8)]
 pub(crate) enum Term {
+    /// Off the table, or no table: the quantized embedding, multiplied by `TRIG`.
+    Exact([i16; PER_SCALAR]),
     /// `fraction / 256` of the way from table row `row` to row `row + 1`.
     Table {
         /// The lower row.
@@ -31,8 +38,6 @@ pub(crate) enum Term {
         /// 0..=256.
         fraction: i32,
     },
-    /// Off the table, or no table: the quantized embedding, multiplied by `TRIG`.
-    Exact([i16; PER_SCALAR]),
 }
 
 /// A [`Term`] with its table rows looked up (for the channel loop).
