@@ -100,9 +100,14 @@ impl<const N: usize, const K: usize> Triplets<N, K> {
             // (cost, smaller id, larger id, j, k) of the best pairs so far, sorted ascending.
             let mut best: heapless::Vec<(f32, u16, u16, usize, usize), K> = heapless::Vec::new();
             // Edges built for another graph may name missing nodes: skip them, never index out.
-            let neighbours = || edges.neighbours(anchor).filter(|&(n, _)| n < nodes.len());
-            for (j, d_ij) in neighbours() {
-                for (k, d_ik) in neighbours().filter(|&(k, _)| k > j) {
+            // Gathered once (one pass over the edges) rather than rescanned per neighbour.
+            let mut neighbours: heapless::Vec<(usize, f32), N> = heapless::Vec::new();
+            for (n, d) in edges.neighbours(anchor).filter(|&(n, _)| n < nodes.len()) {
+                // A node has at most N − 1 distinct neighbours; duplicates past N are dropped.
+                let _ = neighbours.push((n, d));
+            }
+            for &(j, d_ij) in &neighbours {
+                for &(k, d_ik) in neighbours.iter().filter(|&&(k, _)| k > j) {
                     let (id_j, id_k) = (nodes[j].id, nodes[k].id);
                     let key = (d_ij + d_ik, id_j.min(id_k), id_j.max(id_k), j, k);
                     let worse = |a: &(f32, u16, u16, usize, usize)| {
