@@ -71,6 +71,7 @@ pub fn run(
     method: CoarseMethod,
     learned: Option<&crate::learned::LearnedModel>,
     point_feature: crate::dense::PointFeature,
+    fusion: &crate::shape::fusion::ShapeFusion,
     mut progress: impl FnMut(&PairResult),
 ) -> Result<Vec<PairResult>> {
     if mode == Mode::Dense && method != CoarseMethod::Learned {
@@ -79,7 +80,7 @@ pub fn run(
     let mut workspace = Box::new(Workspace::new());
     let mut results = Vec::with_capacity(set.pairs.len());
     for pair in &set.pairs {
-        let result = run_pair(pair, &mut workspace, mode, method, learned, point_feature)
+        let result = run_pair(pair, &mut workspace, mode, method, learned, point_feature, fusion)
             .with_context(|| format!("pair {}", pair.name()))?;
         progress(&result);
         results.push(result);
@@ -139,13 +140,16 @@ fn run_pair(
     method: CoarseMethod,
     learned: Option<&crate::learned::LearnedModel>,
     point_feature: crate::dense::PointFeature,
+    fusion: &crate::shape::fusion::ShapeFusion,
 ) -> Result<PairResult> {
     let start = Instant::now();
     let src = read_scene(&pair.src_dir)?;
     let reference = read_scene(&pair.ref_dir)?;
     let read_ms = ms(start);
     let estimate = match mode {
-        Mode::Coarse => coarse_estimate(&register(&src, &reference, workspace, method, learned)?),
+        Mode::Coarse => {
+            coarse_estimate(&register(&src, &reference, workspace, method, learned, fusion)?)
+        }
         Mode::Dense => {
             let learned = match learned {
                 Some(l) => l,
@@ -157,6 +161,7 @@ fn run_pair(
                 workspace,
                 learned,
                 point_feature,
+                fusion,
             )?;
             dense_estimate(dense)
         }

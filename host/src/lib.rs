@@ -19,6 +19,7 @@ pub mod pipeline;
 pub mod report;
 pub mod robust;
 pub mod scene;
+pub mod shape;
 pub mod stats;
 pub mod synth;
 pub mod viz;

@@ -31,6 +31,15 @@ struct RegistrationArgs {
     /// Point descriptor of --mode dense: spin images (48-d) or FPFH (33-d).
     #[arg(long, value_enum, default_value = "spin")]
     point_features: sgreg_host::dense::PointFeature,
+    /// Late shape fusion in node matching (--method learned): a per-node shape feature (pooled
+    /// spin images or FPFH of the node's points) scored beside the encoder's features, or off.
+    /// Default: spin for --method learned (chosen on the training scenes scene0000–0003),
+    /// off for the other methods.
+    #[arg(long, value_enum)]
+    shape_fusion: Option<sgreg_host::shape::fusion::ShapeMode>,
+    /// Weight of the shape term against the encoder's scores (--shape-fusion spin|fpfh).
+    #[arg(long, value_name = "W", default_value_t = sgreg_host::shape::fusion::DEFAULT_WEIGHT)]
+    shape_weight: f32,
 }
 
 #[derive(Debug, Subcommand)]
@@ -247,6 +256,20 @@ fn emit(text: &str, json: &serde_json::Value, target: Option<&std::path::Path>) 
     Ok(())
 }
 
+/// The shape fusion of `--shape-fusion` / `--shape-weight`: `mode` when given, else the
+/// default for `method` (spin images for the learned encoder, none for the others, whose
+/// registration refuses fusion).
+fn shape_fusion_for(
+    method: sgreg_host::pipeline::CoarseMethod,
+    mode: Option<sgreg_host::shape::fusion::ShapeMode>,
+    weight: f32,
+) -> sgreg_host::shape::fusion::ShapeFusion {
+    use sgreg_host::shape::fusion::ShapeMode;
+    let learned = method == sgreg_host::pipeline::CoarseMethod::Learned;
+    let fallback = if learned { ShapeMode::default() } else { ShapeMode::Off };
+    mode.unwrap_or(fallback).fusion(weight)
+}
+
 /// The learned model a command needs: from `weights`, else the shipped one.
 fn load_learned(
     method: sgreg_host::pipeline::CoarseMethod,
@@ -303,7 +326,15 @@ fn run() -> Result<ExitCode> {
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::Bench { pairset, registration, scenes, json } => {
-            let RegistrationArgs { mode, method, weights, point_features } = registration;
+            let RegistrationArgs {
+                mode,
+                method,
+                weights,
+                point_features,
+                shape_fusion,
+                shape_weight,
+            } = registration;
+            let fusion = shape_fusion_for(method, shape_fusion, shape_weight);
             let mut set = sgreg_host::io::PairSet::open(&pairset)
                 .with_context(|| format!("opening pair set {}", pairset.display()))?;
             if !scenes.is_empty() {
@@ -321,6 +352,7 @@ fn run() -> Result<ExitCode> {
                 method,
                 learned.as_ref(),
                 point_features,
+                &fusion,
                 |r| {
                     bar.set_message(format!("{}-{}", r.src, r.reference));
                     bar.inc(1);
@@ -332,7 +364,15 @@ fn run() -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Register { src, reference, gt, registration, minilm, json, viz } => {
-            let RegistrationArgs { mode, method, weights, point_features } = registration;
+            let RegistrationArgs {
+                mode,
+                method,
+                weights,
+                point_features,
+                shape_fusion,
+                shape_weight,
+            } = registration;
+            let fusion = shape_fusion_for(method, shape_fusion, shape_weight);
             let dense = mode == sgreg_host::bench::Mode::Dense;
             anyhow::ensure!(
                 !dense || method == sgreg_host::pipeline::CoarseMethod::Learned,
@@ -358,6 +398,7 @@ fn run() -> Result<ExitCode> {
                     &mut workspace,
                     learned,
                     point_features,
+                    &fusion,
                 )?;
                 let report = sgreg_host::report::dense(&src_scene, &registration, truth.as_ref());
                 emit(&report.text, &report.json, json.as_deref())?;
@@ -381,6 +422,7 @@ fn run() -> Result<ExitCode> {
                 &mut workspace,
                 method,
                 learned.as_ref(),
+                &fusion,
             )?;
             let report =
                 sgreg_host::report::registration(&src_scene, &registration, truth.as_ref());

@@ -10,6 +10,7 @@ use sgreg_core::pose::GncResult;
 
 use crate::labels::LabelVocabulary;
 use crate::scene::Scene;
+use crate::shape::fusion::ShapeFusion;
 
 /// Node capacity used for real scenes (the device default); larger scenes keep the 64 nodes
 /// with the most points (see [`Scene::to_graph`]).
@@ -140,18 +141,23 @@ pub(crate) fn shipped_model() -> Result<&'static crate::learned::LearnedModel> {
 }
 
 /// Coarse registration of `src` onto `reference` (estimates `T_ref_src`) by `method`;
-/// `learned` is the model of [`CoarseMethod::Learned`] (the shipped weights when `None`).
+/// `learned` is the model of [`CoarseMethod::Learned`] (the shipped weights when `None`), whose
+/// scores `fusion` may add shape features to (the other methods refuse fusion).
 pub fn register(
     src: &Scene,
     reference: &Scene,
     workspace: &mut Workspace,
     method: CoarseMethod,
     learned: Option<&crate::learned::LearnedModel>,
+    fusion: &ShapeFusion,
 ) -> Result<Registration> {
+    if method != CoarseMethod::Learned && fusion.descriptor.is_some() {
+        anyhow::bail!("shape fusion adds to the learned encoder's scores: use --method learned");
+    }
     match method {
         CoarseMethod::Learned => match learned {
-            Some(model) => register_learned(src, reference, workspace, model),
-            None => register_learned(src, reference, workspace, shipped_model()?),
+            Some(model) => register_learned_with(src, reference, workspace, model, fusion),
+            None => register_learned_with(src, reference, workspace, shipped_model()?, fusion),
         },
         CoarseMethod::Descriptor => register_coarse(src, reference, workspace),
         CoarseMethod::LabelClique => Ok(register_label_clique(src, reference)),
@@ -284,6 +290,18 @@ pub fn register_learned(
     workspace: &mut Workspace,
     learned: &crate::learned::LearnedModel,
 ) -> Result<Registration> {
+    register_learned_with(src, reference, workspace, learned, &ShapeFusion::OFF)
+}
+
+/// [`register_learned`] with node shape features fused into the match scores as `fusion`
+/// says ([`crate::shape::fusion`]; [`ShapeFusion::OFF`] is [`register_learned`]).
+pub fn register_learned_with(
+    src: &Scene,
+    reference: &Scene,
+    workspace: &mut Workspace,
+    learned: &crate::learned::LearnedModel,
+    fusion: &ShapeFusion,
+) -> Result<Registration> {
     use crate::robust::{compatibility_graph, max_clique};
     let t_graph = Instant::now();
     let resolve = |label: &str| Ok(learned.resolve(label).0);
@@ -296,9 +314,20 @@ pub fn register_learned(
     let graph_ms = ms(t_graph);
 
     let t_match = Instant::now();
-    let found = workspace
-        .match_nodes_learned(&learned.model, &config)
-        .map_err(|e| anyhow::anyhow!("matching nodes: {e}"))?;
+    let found = match fusion.descriptor {
+        None => workspace
+            .match_nodes_learned(&learned.model, &config)
+            .map_err(|e| anyhow::anyhow!("matching nodes: {e}"))?,
+        Some(descriptor) => crate::shape::fusion::match_nodes_fused(
+            src,
+            reference,
+            workspace,
+            learned,
+            &config,
+            descriptor,
+            fusion.weight,
+        )?,
+    };
     let match_ms = ms(t_match);
     let mut matches = node_matches(workspace, &found, &config);
 

@@ -19,13 +19,14 @@ use crate::dense_message::DENSE_VOXEL_M;
 use crate::learned::LearnedModel;
 use crate::message_stats::full_message;
 use crate::metrics::to_f64;
-use crate::pipeline::{Registration, Workspace, ms, register_learned};
+use crate::pipeline::{Registration, Workspace, ms, register_learned_with};
 use crate::robust::thinning::{NMS_RADIUS_M, VOXEL_M, nms, voxel_top_k};
 use crate::robust::verify::{
     Cloud, ICP_MAX_DISTANCE_M, ICP_VOXEL_M, VERIFY_VOXEL_M, icp, verification_score,
 };
 use crate::robust::{HybridConfig, solve, solve_verified};
 use crate::scene::Scene;
+use crate::shape::fusion::ShapeFusion;
 use crate::voxel::voxel_downsample;
 use fpfh::FeatureCloud;
 use link::{LinkBytes, request_points};
@@ -106,7 +107,7 @@ pub enum PointFeature {
 
 impl PointFeature {
     /// The descriptor of cloud point `i`.
-    fn describe(self, cloud: &mut FeatureCloud, i: usize) -> Vec<f32> {
+    pub(crate) fn describe(self, cloud: &mut FeatureCloud, i: usize) -> Vec<f32> {
         match self {
             Self::Fpfh => cloud.fpfh(i).to_vec(),
             Self::Spin => cloud.spin_image(i).to_vec(),
@@ -170,26 +171,30 @@ fn match_points(
         .unwrap_or_default()
 }
 
-/// Registers `src` onto `reference`: coarse, then dense with the default point descriptor.
+/// Registers `src` onto `reference`: coarse with the default shape fusion, then dense with the
+/// default point descriptor.
 pub fn register_dense(
     src: &Scene,
     reference: &Scene,
     workspace: &mut Workspace,
     learned: &LearnedModel,
 ) -> Result<DenseRegistration> {
-    register_dense_with(src, reference, workspace, learned, PointFeature::default())
+    let fusion = ShapeFusion::default();
+    register_dense_with(src, reference, workspace, learned, PointFeature::default(), &fusion)
 }
 
-/// Registers `src` onto `reference`: coarse, then dense with the point descriptor `feature`.
+/// Registers `src` onto `reference`: coarse (with `fusion`'s shape features in node
+/// matching), then dense with the point descriptor `feature`.
 pub fn register_dense_with(
     src: &Scene,
     reference: &Scene,
     workspace: &mut Workspace,
     learned: &LearnedModel,
     feature: PointFeature,
+    fusion: &ShapeFusion,
 ) -> Result<DenseRegistration> {
     let start = Instant::now();
-    let coarse = register_learned(src, reference, workspace, learned)?;
+    let coarse = register_learned_with(src, reference, workspace, learned, fusion)?;
     let coarse_ms = ms(start);
 
     let t_match = Instant::now();
