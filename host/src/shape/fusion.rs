@@ -6,7 +6,8 @@
 //! features (both scenes) and renormalises them, so `⟨P f_i, P f_j⟩` is a cosine in [−1, 1]
 //! that says how much more alike two nodes are than the pair's nodes are on average (every
 //! mean descriptor of an indoor object is dominated by the same flat-surface bins; uncentred,
-//! all cosines sit near 1). The weight `w` is chosen on the training scenes
+//! all cosines sit near 1: on the training scenes it took w = 64 to reach NR 98.8 / NP 85.4,
+//! against 99.3 / 85.3 centred at w = 4). The weight `w` is chosen on the training scenes
 //! ([`DEFAULT_WEIGHT`]).
 
 use sgreg_core::matching::ScoreMatrix;
