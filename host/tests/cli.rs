@@ -48,3 +48,24 @@ fn register_dense_mode_needs_the_learned_method() {
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("--mode dense") && err.contains("--method learned"), "{err}");
 }
+
+#[test]
+fn shape_fusion_is_on_for_the_learned_encoder_and_refused_by_the_other_methods() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    let set = set.to_str().unwrap();
+    assert!(sgreg(&["synth", set, "--pairs", "2", "--seed", "5"]).status.success());
+    // The defaults: spin images for the learned encoder, no fusion for the descriptor baseline.
+    for method in ["learned", "descriptor"] {
+        let out = sgreg(&["bench", set, "--method", method]);
+        assert!(out.status.success(), "{method}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let out = sgreg(&["bench", set, "--method", "descriptor", "--shape-fusion", "spin"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("shape fusion") && err.contains("--method learned"), "{err}");
+    let out = sgreg(&["bench", set, "--shape-fusion", "fpfh", "--shape-weight", "NaN"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("shape weight NaN is not finite"), "{err}");
+}

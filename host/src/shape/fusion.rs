@@ -55,10 +55,11 @@ impl Default for ShapeFusion {
 pub enum ShapeMode {
     /// No shape fusion: the encoder's scores alone (what the device computes).
     Off,
-    /// Pooled spin images (48-d): the host's default. On the training scenes (scene0000–0003)
-    /// at w = 4 it kept coarse RR at 87.0 and raised NP from 82.8 to 85.3 (NR 99.4 → 99.3;
-    /// dense RR 100 either way). FPFH did as well there (RR 87.0, NR 99.6, NP 85.5) at seven
-    /// times the cost (≈ 245 against 35 ms per pair), so spin images are the default.
+    // The default, chosen on the training scenes (scene0000–0003): at w = 4 spin images kept
+    // coarse RR at 87.0 and raised NP from 82.8 to 85.3 (NR 99.4 → 99.3; dense RR 100 either
+    // way). FPFH did as well there (RR 87.0, NR 99.6, NP 85.5) at seven times the cost
+    // (≈ 245 against 35 ms per pair).
+    /// Pooled spin images (48-d): the default for the learned encoder.
     #[default]
     Spin,
     /// Pooled FPFH (33-d).
