@@ -359,8 +359,11 @@ fn run() -> Result<ExitCode> {
                 },
             )?;
             bar.finish_and_clear();
-            let json_report = sgreg_host::bench::to_json(&results);
-            emit(&sgreg_host::bench::render(&results), &json_report, json.as_deref())?;
+            let mut json_report = sgreg_host::bench::to_json(&results);
+            json_report["shape_fusion"] = fusion.describe().into();
+            let text = sgreg_host::bench::render(&results);
+            let text = format!("{text}\nshape fusion: {}\n", fusion.describe());
+            emit(&text, &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Register { src, reference, gt, registration, minilm, json, viz } => {

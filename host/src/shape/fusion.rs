@@ -9,6 +9,14 @@
 //! all cosines sit near 1: on the training scenes it took w = 64 to reach NR 98.8 / NP 85.4,
 //! against 99.3 / 85.3 centred at w = 4). The weight `w` is chosen on the training scenes
 //! ([`DEFAULT_WEIGHT`]).
+//!
+//! A learned `P` was tried (a one-off experiment, not kept) and did worse: trained with the
+//! project's loss (NLL of the ground-truth matches under the dual softmax, positives weighted
+//! by 2·IoU; AdamW, 300 full-batch steps) on the 46 training pairs, a 48 × 8 and a 48 × 48
+//! projection (the latter started from this fixed `P`) ended with a higher validation loss
+//! than the fixed `P` (0.722 and 0.768 against 0.675) and lower validation NR (89.8 and 84.7
+//! against 92.4; NP 76.3 both, against 75.7). On the scenes it can be trained on, the encoder
+//! already finds 99 % of the matches: little to learn from, much to overfit.
 
 use sgreg_core::matching::ScoreMatrix;
 
@@ -41,6 +49,15 @@ pub struct ShapeFusion {
 impl ShapeFusion {
     /// No shape fusion.
     pub const OFF: Self = Self { descriptor: None, weight: DEFAULT_WEIGHT };
+
+    /// For reports: `"off"`, or the descriptor and weight (`"spin, w = 4"`).
+    pub fn describe(&self) -> String {
+        match self.descriptor {
+            None => "off".to_owned(),
+            Some(PointFeature::Spin) => format!("spin, w = {}", self.weight),
+            Some(PointFeature::Fpfh) => format!("fpfh, w = {}", self.weight),
+        }
+    }
 }
 
 impl Default for ShapeFusion {
