@@ -32,11 +32,10 @@ struct RegistrationArgs {
     #[arg(long, value_enum, default_value = "spin")]
     point_features: sgreg_host::dense::PointFeature,
     /// Late shape fusion in node matching (--method learned): a per-node shape feature (pooled
-    /// spin images or FPFH of the node's points) scored beside the encoder's features, or off.
-    /// Default: spin for --method learned (chosen on the training scenes scene0000–0003),
-    /// off for the other methods.
-    #[arg(long, value_enum)]
-    shape_fusion: Option<sgreg_host::shape::fusion::ShapeMode>,
+    /// spin images or FPFH of the node's points) scored beside the encoder's features. Off by
+    /// default: it needs all node points of both maps, which the radio link does not carry.
+    #[arg(long, value_enum, default_value = "off")]
+    shape_fusion: sgreg_host::shape::fusion::ShapeMode,
     /// Weight of the shape term against the encoder's scores (--shape-fusion spin|fpfh).
     #[arg(long, value_name = "W", default_value_t = sgreg_host::shape::fusion::DEFAULT_WEIGHT)]
     shape_weight: f32,
@@ -256,20 +255,6 @@ fn emit(text: &str, json: &serde_json::Value, target: Option<&std::path::Path>) 
     Ok(())
 }
 
-/// The shape fusion of `--shape-fusion` / `--shape-weight`: `mode` when given, else the
-/// default for `method` (spin images for the learned encoder, none for the others, whose
-/// registration refuses fusion).
-fn shape_fusion_for(
-    method: sgreg_host::pipeline::CoarseMethod,
-    mode: Option<sgreg_host::shape::fusion::ShapeMode>,
-    weight: f32,
-) -> sgreg_host::shape::fusion::ShapeFusion {
-    use sgreg_host::shape::fusion::ShapeMode;
-    let learned = method == sgreg_host::pipeline::CoarseMethod::Learned;
-    let fallback = if learned { ShapeMode::default() } else { ShapeMode::Off };
-    mode.unwrap_or(fallback).fusion(weight)
-}
-
 /// The learned model a command needs: from `weights`, else the shipped one.
 fn load_learned(
     method: sgreg_host::pipeline::CoarseMethod,
@@ -334,7 +319,7 @@ fn run() -> Result<ExitCode> {
                 shape_fusion,
                 shape_weight,
             } = registration;
-            let fusion = shape_fusion_for(method, shape_fusion, shape_weight);
+            let fusion = shape_fusion.fusion(shape_weight);
             let mut set = sgreg_host::io::PairSet::open(&pairset)
                 .with_context(|| format!("opening pair set {}", pairset.display()))?;
             if !scenes.is_empty() {
@@ -375,7 +360,7 @@ fn run() -> Result<ExitCode> {
                 shape_fusion,
                 shape_weight,
             } = registration;
-            let fusion = shape_fusion_for(method, shape_fusion, shape_weight);
+            let fusion = shape_fusion.fusion(shape_weight);
             let dense = mode == sgreg_host::bench::Mode::Dense;
             anyhow::ensure!(
                 !dense || method == sgreg_host::pipeline::CoarseMethod::Learned,

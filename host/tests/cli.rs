@@ -50,16 +50,20 @@ fn register_dense_mode_needs_the_learned_method() {
 }
 
 #[test]
-fn shape_fusion_is_on_for_the_learned_encoder_and_refused_by_the_other_methods() {
+fn shape_fusion_is_off_by_default_and_refused_by_the_other_methods() {
     let dir = tempfile::tempdir().unwrap();
     let set = dir.path().join("set");
     let set = set.to_str().unwrap();
     assert!(sgreg(&["synth", set, "--pairs", "2", "--seed", "5"]).status.success());
-    // The defaults: spin images for the learned encoder, no fusion for the descriptor baseline.
+    // The default is off (what the device computes), for every method.
     for method in ["learned", "descriptor"] {
         let out = sgreg(&["bench", set, "--method", method]);
         assert!(out.status.success(), "{method}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("shape fusion: off"), "{method}: {text}");
     }
+    let out = sgreg(&["bench", set, "--shape-fusion", "spin"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("shape fusion: spin, w = 4"));
     let out = sgreg(&["bench", set, "--method", "descriptor", "--shape-fusion", "spin"]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8(out.stderr).unwrap();

@@ -68,16 +68,20 @@ impl Default for ShapeFusion {
 }
 
 /// `--shape-fusion`: which point descriptor is pooled into `f_shape`, or none.
+///
+/// Off by default: the coarse message carries no shape feature, so fusion needs every node's
+/// points of both maps on one host — more than the link sends in coarse mode (features only)
+/// or dense mode (the requested nodes' points only) — and the device cannot reproduce it. Turn
+/// it on where both maps are local. On the training scenes (scene0000–0003) at w = 4 spin
+/// images kept coarse RR at 87.0 and raised NP from 82.8 to 85.3 (NR 99.4 → 99.3; dense RR 100
+/// either way); FPFH did as well (RR 87.0, NR 99.6, NP 85.5) at seven times the cost (≈ 245
+/// against 35 ms per pair), so spin images are the descriptor to pick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum ShapeMode {
-    /// No shape fusion: the encoder's scores alone (what the device computes).
-    Off,
-    // The default, chosen on the training scenes (scene0000–0003): at w = 4 spin images kept
-    // coarse RR at 87.0 and raised NP from 82.8 to 85.3 (NR 99.4 → 99.3; dense RR 100 either
-    // way). FPFH did as well there (RR 87.0, NR 99.6, NP 85.5) at seven times the cost
-    // (≈ 245 against 35 ms per pair).
-    /// Pooled spin images (48-d): the default for the learned encoder.
+    /// No shape fusion: the encoder's scores alone (what the device computes; the default).
     #[default]
+    Off,
+    /// Pooled spin images (48-d).
     Spin,
     /// Pooled FPFH (33-d).
     Fpfh,
