@@ -100,7 +100,7 @@ pub struct EncoderScratch<const N: usize, const K: usize> {
     neighbours: NeighbourCache,
     /// q ‖ k ‖ v of each triplet of the current anchor: int32 accumulators while they are
     /// summed, then the bits of their f32 values (one buffer for both, no second copy).
-    qkv: [[u32; 3 * QKV]; K],
+    qkv: [[i32; 3 * QKV]; K],
     geometry: AnchorGeometry<K>,
     attention: [f32; K],
 }
@@ -277,11 +277,19 @@ impl<const N: usize, const K: usize> EncoderScratch<N, K> {
 }
 
 /// Requantized outputs of `layer` over integer `inputs` plus its bias, into `out`.
-fn linear_i8(layer: &Linear<'_>, inputs: &[i32], out: &mut [i8], relu: bool) {
-    let rows = layer.weights().chunks(layer.inputs().max(1)).chain(core::iter::repeat(&[][..]));
+fn linear_i8<const I: usize, const O: usize>(
+    layer: &Linear<'_>,
+    inputs: &[i32; I],
+    out: &mut [i8; O],
+    relu: bool,
+) {
+    // Fixed widths let the compiler unroll these small layers; rows missing from the weights
+    // (a model of other dimensions, refused by `check_dims`) read as zeros.
+    let (rows, _) = layer.weights().as_chunks::<I>();
+    let rows = rows.iter().map(Some).chain(core::iter::repeat(None));
     for (c, (o, row)) in out.iter_mut().zip(rows).enumerate() {
-        let acc = layer.bias(c).wrapping_add(dot(row, inputs.iter().copied()));
-        let v = requantize_i8(acc, layer.multiplier(c), layer.shift(c));
+        let sum = row.map_or(0, |row| dot(row, inputs.iter().copied()));
+        let v = requantize_i8(layer.bias(c).wrapping_add(sum), layer.multiplier(c), layer.shift(c));
         *o = if relu { v.max(0) } else { v };
     }
 }
@@ -319,8 +327,12 @@ pub fn encode_into<const N: usize, const K: usize>(
         initial_feature(node, model, x0)?;
     }
     scratch.neighbours.clear();
+    // Real value of one unit of each triplet accumulator channel (the three blocks share it).
+    let tri_j = model.layer(LayerId::TriJ);
+    let units: [f32; 3 * QKV] =
+        core::array::from_fn(|c| model.dims.x0_scale * tri_j.weight_scale(c));
     for i in 0..nodes.len() {
-        let message = attend(i, graph, triplets, model, scratch)?;
+        let message = attend(i, graph, triplets, model, &units, scratch)?;
         let Some(x0) = scratch.x0.get(i) else { break };
         // `features` holds at most N and the graph at most N nodes.
         let _ = features.push(project(x0, &message, model));
@@ -359,6 +371,7 @@ fn attend<const N: usize, const K: usize>(
     graph: &SceneGraph<N>,
     triplets: &Triplets<N, K>,
     model: &Model<'_>,
+    units: &[f32; 3 * QKV],
     scratch: &mut EncoderScratch<N, K>,
 ) -> Result<[i16; QKV], EncodeError> {
     let tri_g = model.layer(LayerId::TriG);
@@ -381,48 +394,42 @@ fn attend<const N: usize, const K: usize>(
         let second = || term(table, GeometryBlock::SecondDistance, shape.d_ik, g_unit);
         geometry.slot_k[at] = slot_of(k, second, &mut geometry.second, &mut distinct_k);
     }
-    // Pass 1: each triplet's accumulators start at its cosine term.
-    let geometry = &scratch.geometry;
-    for (acc, cos) in scratch.qkv.iter_mut().zip(&geometry.cos).take(count) {
-        cos.source(table, GeometryBlock::Cos).write_row(tri_g, GeometryBlock::Cos, shift_g, acc);
-    }
+    // Pass 1, first neighbour by first neighbour: its distance term plus its x⁰ terms, plus
+    // the cosine term of each of its triplets, start those triplets' accumulators.
+    // Pass 2, second neighbour by second neighbour: its distance term plus its x⁰ terms complete
+    // each of its triplets' accumulators, which are then stored as f32 at their channel's
+    // scale (wrapping integer sums until then, so the order does not matter).
     scratch.neighbours.begin_anchor();
-    // Pass 2, neighbour by neighbour: its distance term plus its x⁰ terms, added to the
-    // triplets it belongs to (wrapping integer sums, so the order does not matter).
-    let slots = [
-        (Side::First, GeometryBlock::FirstDistance, distinct_j),
-        (Side::Second, GeometryBlock::SecondDistance, distinct_k),
-    ];
-    for (side, block, distinct) in slots {
-        let (nodes, of_triplet) = match side {
-            Side::First => (&geometry.first, &geometry.slot_j),
-            Side::Second => (&geometry.second, &geometry.slot_k),
-        };
-        for (slot, (node, distance)) in nodes.iter().enumerate().take(distinct) {
-            let Some(x0) = scratch.x0.get(*node) else {
-                return Err(EncodeError::TripletsMismatch);
-            };
-            let mut row = [0u32; 3 * QKV];
-            distance.source(table, block).write_row(tri_g, block, shift_g, &mut row);
-            let terms = scratch.neighbours.get(*node, side, x0, model, i, triplets);
-            for (r, t) in row.iter_mut().zip(terms) {
-                *r = (*r as i32).wrapping_add(*t) as u32;
-            }
-            for (acc, _) in
-                scratch.qkv.iter_mut().zip(of_triplet).take(count).filter(|(_, s)| **s == slot)
-            {
-                for (a, r) in acc.iter_mut().zip(&row) {
-                    *a = a.wrapping_add(*r);
-                }
-            }
+    let geometry = &scratch.geometry;
+    for (slot, (node, distance)) in geometry.first.iter().enumerate().take(distinct_j) {
+        let x0 = scratch.x0.get(*node).ok_or(EncodeError::TripletsMismatch)?;
+        let terms = scratch.neighbours.get(*node, Side::First, x0, model, i, triplets);
+        let block = GeometryBlock::FirstDistance;
+        let mut row = [0i32; 3 * QKV];
+        distance.source(table, block).write_row_plus(tri_g, block, shift_g, terms, &mut row);
+        let triplets_of_slot = scratch.qkv.iter_mut().zip(&geometry.cos).zip(&geometry.slot_j);
+        for ((acc, cos), _) in triplets_of_slot.take(count).filter(|(_, s)| **s == slot) {
+            cos.source(table, GeometryBlock::Cos).write_row_plus(
+                tri_g,
+                GeometryBlock::Cos,
+                shift_g,
+                &row,
+                acc,
+            );
         }
     }
-    // The accumulators as f32 at their channel's scale (the three blocks share it).
-    let tri_j = model.layer(LayerId::TriJ);
-    for c in 0..3 * QKV {
-        let unit = model.dims.x0_scale * tri_j.weight_scale(c);
-        for slot in scratch.qkv.iter_mut().take(count) {
-            slot[c] = ((slot[c] as i32) as f32 * unit).to_bits();
+    for (slot, (node, distance)) in geometry.second.iter().enumerate().take(distinct_k) {
+        let x0 = scratch.x0.get(*node).ok_or(EncodeError::TripletsMismatch)?;
+        let terms = scratch.neighbours.get(*node, Side::Second, x0, model, i, triplets);
+        let block = GeometryBlock::SecondDistance;
+        let mut row = [0i32; 3 * QKV];
+        distance.source(table, block).write_row_plus(tri_g, block, shift_g, terms, &mut row);
+        for (acc, _) in
+            scratch.qkv.iter_mut().zip(&geometry.slot_k).take(count).filter(|(_, s)| **s == slot)
+        {
+            for ((a, r), unit) in acc.iter_mut().zip(&row).zip(units) {
+                *a = (a.wrapping_add(*r) as f32 * unit).to_bits() as i32;
+            }
         }
     }
     let mut message = [0i16; QKV];
@@ -455,7 +462,7 @@ fn attend<const N: usize, const K: usize>(
     for (c, m) in message.iter_mut().enumerate() {
         let mut sum = 0.0f32;
         for (w, slot) in weights.iter().zip(qkv) {
-            sum += w * f32::from_bits(slot[2 * QKV + c]);
+            sum += w * f32::from_bits(slot[2 * QKV + c] as u32);
         }
         *m = round_i16(sum * inv_count / m_unit);
     }
@@ -465,19 +472,19 @@ fn attend<const N: usize, const K: usize>(
 /// `Σ a_i · b_i` of two f32 vectors (as bits) in 8 fixed partial sums (vectorises, same bits
 /// on every platform: the summation order does not depend on the target).
 #[inline]
-fn dot_f32_bits(a: &[u32], b: &[u32]) -> f32 {
+fn dot_f32_bits(a: &[i32], b: &[i32]) -> f32 {
     let mut lanes = [0.0f32; 8];
     let (a_chunks, a_rest) = a.as_chunks::<8>();
     let (b_chunks, b_rest) = b.as_chunks::<8>();
     for (x, y) in a_chunks.iter().zip(b_chunks) {
         for k in 0..8 {
-            lanes[k] += f32::from_bits(x[k]) * f32::from_bits(y[k]);
+            lanes[k] += f32::from_bits(x[k] as u32) * f32::from_bits(y[k] as u32);
         }
     }
     let mut sum = ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3]))
         + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]));
     for (x, y) in a_rest.iter().zip(b_rest) {
-        sum += f32::from_bits(*x) * f32::from_bits(*y);
+        sum += f32::from_bits(*x as u32) * f32::from_bits(*y as u32);
     }
     sum
 }

@@ -132,37 +132,40 @@ impl Term {
 }
 
 impl Source<'_> {
-    /// The term of every channel into `out` (one per channel of `tri_g`), in the units of
-    /// the triplet accumulators (as their bits); `block` says which columns of `tri_g` the
-    /// exact path reads.
-    pub(crate) fn write_row(
+    /// The term of every channel plus `plus`, into `out` (one per channel of `tri_g`), in the
+    /// units of the triplet accumulators (wrapping sums); `block` says which columns of
+    /// `tri_g` the exact path reads.
+    pub(crate) fn write_row_plus(
         &self,
         tri_g: &Linear<'_>,
         block: GeometryBlock,
         shift_g: u32,
-        out: &mut [u32],
+        plus: &[i32],
+        out: &mut [i32],
     ) {
         match self {
             Self::Table { lower, upper, fraction } => {
                 let (lower, _) = lower.as_chunks::<2>();
                 let (upper, _) = upper.as_chunks::<2>();
-                // Rows missing from the table give zeros.
+                // Rows missing from the table add nothing.
                 let filled = lower.len().min(upper.len()).min(out.len());
-                out.iter_mut().skip(filled).for_each(|o| *o = 0);
-                for ((o, a), b) in out.iter_mut().zip(lower).zip(upper) {
+                for (o, p) in out.iter_mut().zip(plus).skip(filled) {
+                    *o = *p;
+                }
+                for (((o, p), a), b) in out.iter_mut().zip(plus).zip(lower).zip(upper) {
                     let (a, b) =
                         (i32::from(i16::from_le_bytes(*a)), i32::from(i16::from_le_bytes(*b)));
                     // Round half up: (b − a) · fraction fits easily in i32.
                     let step = ((b - a) * fraction + (1 << (FRACTION_BITS - 1))) >> FRACTION_BITS;
-                    *o = (a + step) as u32;
+                    *o = (a + step).wrapping_add(*p);
                 }
             }
             Self::Exact(g) => {
                 let offset = trig_offset(block);
-                for (c, o) in out.iter_mut().enumerate() {
+                for (c, (o, p)) in out.iter_mut().zip(plus).enumerate() {
                     let row = tri_g.row(c);
                     let columns = row.get(offset..offset + PER_SCALAR).unwrap_or(&[]);
-                    *o = exact_value(columns, g, shift_g) as u32;
+                    *o = exact_value(columns, g, shift_g).wrapping_add(*p);
                 }
             }
         }

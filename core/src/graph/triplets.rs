@@ -114,6 +114,11 @@ impl<const N: usize, const K: usize> Triplets<N, K> {
                         (a.0, a.1, a.2).partial_cmp(&(key.0, key.1, key.2))
                             == Some(core::cmp::Ordering::Greater)
                     };
+                    // Full and not better than the worst kept: nothing to do (the common case
+                    // at high-degree anchors such as floors).
+                    if best.is_full() && !best.last().is_some_and(worse) {
+                        continue;
+                    }
                     let at = best.iter().position(worse).unwrap_or(best.len());
                     if at < K {
                         if best.is_full() {
