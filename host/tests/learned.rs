@@ -128,3 +128,12 @@ fn the_geometric_table_gives_the_features_of_the_exact_term() {
     // … but it does move it: the table is really used.
     assert!(differ > 0, "the table and the exact term gave identical features");
 }
+
+#[test]
+fn the_shipped_geometric_table_is_what_the_quantizer_computes() {
+    // `quantize` ends with `with_geometry_table`; recomputing the shipped file's table with it
+    // must give the shipped bytes back, so `sgreg train` still reproduces the file.
+    let recomputed =
+        sgreg_host::model::geometry_table::with_geometry_table(sgreg_weights::SHIPPED).unwrap();
+    assert!(recomputed == sgreg_weights::SHIPPED, "the shipped GTAB differs from a fresh one");
+}
