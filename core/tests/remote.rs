@@ -11,7 +11,8 @@ use sgreg_core::message::{
 };
 use sgreg_core::sample::{office_reference, office_source, relabel};
 
-const N: usize = 32;
+// `RemoteWorkspace` needs N >= 62 (its score matrix lends the encoder its triplet buffer).
+const N: usize = 64;
 
 fn office() -> (SceneGraph<N>, SceneGraph<N>, sgreg_weights::Model<'static>) {
     let model = sgreg_weights::shipped().unwrap();

@@ -4,7 +4,9 @@
 use nalgebra::Point3;
 
 use super::{CoarseConfig, CoarseError, CoarseResult};
-use crate::encode::{EncoderScratch, Feature, NodeFeatures, encode_into};
+use crate::encode::{
+    EncoderScratch, EncoderState, Feature, NodeFeatures, TripletRow, encode_into, encode_with_rows,
+};
 use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{Match, ScoreMatrix};
 use crate::pose::{Correspondences, GncResult, gnc_tls};
@@ -67,6 +69,17 @@ impl<const N: usize> PreparedGraph<N> {
         encoder: &mut Encoder<N>,
     ) -> Result<(), CoarseError> {
         encode_into(&self.graph, &self.triplets, model, encoder, &mut self.features)?;
+        Ok(())
+    }
+
+    /// [`Self::encode`] with a lent triplet buffer and a cache of `C` entries.
+    pub(crate) fn encode_with_rows<const C: usize>(
+        &mut self,
+        model: &sgreg_weights::Model<'_>,
+        encoder: &mut EncoderState<N, { crate::graph::triplets::DEFAULT_TRIPLETS_PER_NODE }, C>,
+        rows: &mut [TripletRow],
+    ) -> Result<(), CoarseError> {
+        encode_with_rows(&self.graph, &self.triplets, model, encoder, rows, &mut self.features)?;
         Ok(())
     }
 

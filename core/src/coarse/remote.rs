@@ -6,21 +6,29 @@
 
 use nalgebra::Point3;
 
-use super::prepared::{Encoder, PoseBuffers, PreparedGraph};
+use super::prepared::{PoseBuffers, PreparedGraph};
 use super::{CoarseConfig, CoarseError};
-use crate::encode::{Feature, feature_scores_by};
+use crate::encode::{EncodeError, EncoderState, Feature, TripletRow, feature_scores_by};
+use crate::graph::triplets::DEFAULT_TRIPLETS_PER_NODE;
 use crate::graph::{GraphError, LabelClasses, SceneGraph};
 use crate::matching::{Match, match_nodes_into};
 use crate::message::RemoteNode;
 use crate::pose::GncResult;
 
+/// Neighbour-term cache entries of the device workspace's encoder: its triplet buffer is
+/// lent by the score matrix (which matching needs only after encoding), and the 15 KB that
+/// saves buy 20 more entries than [`crate::encode::NEIGHBOUR_CACHE`] (40-node floor scene: 74
+/// misses for 73 first uses, against 98 with 12 entries).
+pub const REMOTE_NEIGHBOUR_CACHE: usize = 32;
+
 /// Buffers of a registration of an own graph of up to `N` nodes onto up to `N` received
-/// remote nodes, with up to `M` matches.
+/// remote nodes, with up to `M` matches. `N` must be at least 62, so that the `N × N` score
+/// matrix holds the encoder's triplet buffer (20 × 192 values).
 #[derive(Debug, Clone)]
 pub struct RemoteWorkspace<const N: usize, const M: usize> {
     own: PreparedGraph<N>,
     buffers: PoseBuffers<N, M>,
-    encoder: Encoder<N>,
+    encoder: EncoderState<N, DEFAULT_TRIPLETS_PER_NODE, REMOTE_NEIGHBOUR_CACHE>,
     /// Positions in the remote node list of its complete nodes, in match-index order.
     complete: heapless::Vec<u16, N>,
     /// Node matches of the last [`Self::match_remote`] (kept here, not moved on the stack).
@@ -34,12 +42,19 @@ impl<const N: usize, const M: usize> Default for RemoteWorkspace<N, M> {
 }
 
 impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
+    /// The score matrix holds the triplet buffer (checked when the workspace is built).
+    const LENDS_TRIPLET_BUFFER: () = assert!(
+        N * N >= DEFAULT_TRIPLETS_PER_NODE * core::mem::size_of::<TripletRow>() / 4,
+        "RemoteWorkspace needs N >= 62: its score matrix lends the encoder's triplet buffer"
+    );
+
     /// Empty buffers.
     pub const fn new() -> Self {
+        let () = Self::LENDS_TRIPLET_BUFFER;
         Self {
             own: PreparedGraph::new(),
             buffers: PoseBuffers::new(),
-            encoder: Encoder::new(),
+            encoder: EncoderState::new(),
             complete: heapless::Vec::new(),
             matches: heapless::Vec::new(),
         }
@@ -78,7 +93,13 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
 
     /// The int8 features of the prepared own graph.
     pub fn encode_own(&mut self, model: &sgreg_weights::Model<'_>) -> Result<(), CoarseError> {
-        self.own.encode(model, &mut self.encoder)
+        let storage = self.buffers.scores.lend_storage();
+        let values = DEFAULT_TRIPLETS_PER_NODE * core::mem::size_of::<TripletRow>() / 4;
+        let rows: &mut [TripletRow] = storage
+            .get_mut(..values)
+            .and_then(|lent| bytemuck::try_cast_slice_mut(lent).ok())
+            .ok_or(EncodeError::TripletBuffer { rows: 0, needed: DEFAULT_TRIPLETS_PER_NODE })?;
+        self.own.encode_with_rows(model, &mut self.encoder, rows)
     }
 
     /// The own graph as prepared and its features.

@@ -42,6 +42,13 @@ pub enum EncodeError {
     },
     /// The triplets were built for another graph.
     TripletsMismatch,
+    /// A lent triplet buffer is shorter than the triplets per node.
+    TripletBuffer {
+        /// Rows lent.
+        rows: usize,
+        /// Rows needed.
+        needed: usize,
+    },
 }
 
 impl core::fmt::Display for EncodeError {
@@ -52,6 +59,9 @@ impl core::fmt::Display for EncodeError {
                 write!(f, "node {node}: label id {label} is not in the label table")
             }
             Self::TripletsMismatch => f.write_str("the triplets belong to another graph"),
+            Self::TripletBuffer { rows, needed } => {
+                write!(f, "the triplet buffer has {rows} rows, {needed} are needed")
+            }
         }
     }
 }
@@ -91,16 +101,28 @@ pub fn check_dims(model: &Model<'_>) -> Result<(), EncodeError> {
 /// are the first uses) for 9 KB, which still fits the Netduino's 96 KiB budget.
 pub const NEIGHBOUR_CACHE: usize = 12;
 
+/// One row of the triplet buffer: q ‖ k ‖ v of one triplet of the current anchor, int32
+/// accumulators while they are summed, then the bits of their f32 values (one buffer for
+/// both, no second copy).
+pub type TripletRow = [i32; 3 * QKV];
+
 /// Buffers of one encoding of a graph of up to `N` nodes with up to `K` triplets per node
 /// (64 B per node plus ≈ 0.9 KB per triplet slot and 9 KB of neighbour terms; put it in a
 /// `static` on firmware).
 #[derive(Debug, Clone)]
 pub struct EncoderScratch<const N: usize, const K: usize> {
+    state: EncoderState<N, K>,
+    /// The triplet buffer, [`K`] rows.
+    qkv: [TripletRow; K],
+}
+
+/// [`EncoderScratch`] without its triplet buffer, with a neighbour-term cache of `C`
+/// entries: for a caller that lends the triplet buffer from memory it needs only later (the
+/// device workspace lends its score matrix) and spends what that saves on a larger cache.
+#[derive(Debug, Clone)]
+pub struct EncoderState<const N: usize, const K: usize, const C: usize = NEIGHBOUR_CACHE> {
     x0: [[i8; X0]; N],
-    neighbours: NeighbourCache,
-    /// q ‖ k ‖ v of each triplet of the current anchor: int32 accumulators while they are
-    /// summed, then the bits of their f32 values (one buffer for both, no second copy).
-    qkv: [[i32; 3 * QKV]; K],
+    neighbours: NeighbourCache<C>,
     geometry: AnchorGeometry<K>,
     attention: [f32; K],
 }
@@ -114,34 +136,34 @@ enum Side {
     Second,
 }
 
-/// [`NEIGHBOUR_CACHE`] neighbour terms with the tick each was last used (0: empty).
+/// `C` neighbour terms with the tick each was last used (0: empty).
 #[derive(Debug, Clone)]
-struct NeighbourCache {
-    /// Entries in use, 1..=NEIGHBOUR_CACHE; 0 (the default) for all of them, so a zeroed
-    /// scratch is a valid one (on firmware it then sits in .bss, not in .data and flash).
+struct NeighbourCache<const C: usize> {
+    /// Entries in use, 1..=C; 0 (the default) for all of them, so a zeroed scratch is a valid
+    /// one (on firmware it then sits in .bss, not in .data and flash).
     limit: usize,
-    keys: [(usize, Side); NEIGHBOUR_CACHE],
-    used: [u32; NEIGHBOUR_CACHE],
+    keys: [(usize, Side); C],
+    used: [u32; C],
     /// The next anchor after the entry's last fetch that needs it (`usize::MAX − 1`: none).
-    next: [usize; NEIGHBOUR_CACHE],
-    terms: [[i32; 3 * QKV]; NEIGHBOUR_CACHE],
+    next: [usize; C],
+    terms: [[i32; 3 * QKV]; C],
     tick: u32,
 }
 
-impl NeighbourCache {
+impl<const C: usize> NeighbourCache<C> {
     const fn new() -> Self {
         Self {
             limit: 0,
-            keys: [(0, Side::First); NEIGHBOUR_CACHE],
-            used: [0; NEIGHBOUR_CACHE],
-            next: [0; NEIGHBOUR_CACHE],
-            terms: [[0; 3 * QKV]; NEIGHBOUR_CACHE],
+            keys: [(0, Side::First); C],
+            used: [0; C],
+            next: [0; C],
+            terms: [[0; 3 * QKV]; C],
             tick: 0,
         }
     }
 
     fn clear(&mut self) {
-        self.used = [0; NEIGHBOUR_CACHE];
+        self.used = [0; C];
         self.tick = 0;
     }
 
@@ -164,7 +186,7 @@ impl NeighbourCache {
         anchor: usize,
         triplets: &Triplets<N, K>,
     ) -> &[i32; 3 * QKV] {
-        let entries = if self.limit == 0 { NEIGHBOUR_CACHE } else { self.limit };
+        let entries = if self.limit == 0 { C } else { self.limit.min(C) };
         let hit = (0..entries).find(|&e| self.used[e] != 0 && self.keys[e] == (node, side));
         let entry = match hit {
             Some(entry) => entry,
@@ -259,20 +281,37 @@ impl<const N: usize, const K: usize> Default for EncoderScratch<N, K> {
 impl<const N: usize, const K: usize> EncoderScratch<N, K> {
     /// Zeroed buffers.
     pub const fn new() -> Self {
-        Self {
-            x0: [[0; X0]; N],
-            neighbours: NeighbourCache::new(),
-            qkv: [[0; 3 * QKV]; K],
-            geometry: AnchorGeometry::new(),
-            attention: [0.0; K],
-        }
+        Self { state: EncoderState::new(), qkv: [[0; 3 * QKV]; K] }
     }
 
     /// Uses only `entries` (clamped to 1..=[`NEIGHBOUR_CACHE`]) of the neighbour-term cache:
     /// fewer entries mean more recomputation, never other results (the tests use it to show
     /// exactly that).
     pub fn limit_neighbour_cache(&mut self, entries: usize) {
-        self.neighbours.limit = entries.clamp(1, NEIGHBOUR_CACHE);
+        self.state.limit_neighbour_cache(entries);
+    }
+}
+
+impl<const N: usize, const K: usize, const C: usize> Default for EncoderState<N, K, C> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize, const K: usize, const C: usize> EncoderState<N, K, C> {
+    /// Zeroed buffers.
+    pub const fn new() -> Self {
+        Self {
+            x0: [[0; X0]; N],
+            neighbours: NeighbourCache::new(),
+            geometry: AnchorGeometry::new(),
+            attention: [0.0; K],
+        }
+    }
+
+    /// Uses only `entries` (clamped to 1..=C) of the neighbour-term cache.
+    pub fn limit_neighbour_cache(&mut self, entries: usize) {
+        self.neighbours.limit = entries.clamp(1, C.max(1));
     }
 }
 
@@ -317,11 +356,27 @@ pub fn encode_into<const N: usize, const K: usize>(
     scratch: &mut EncoderScratch<N, K>,
     features: &mut NodeFeatures<N>,
 ) -> Result<(), EncodeError> {
+    encode_with_rows(graph, triplets, model, &mut scratch.state, &mut scratch.qkv, features)
+}
+
+/// [`encode_into`] with the triplet buffer lent by the caller: `rows` needs at least `K`
+/// rows (else [`EncodeError::TripletBuffer`]); its contents on return are scratch.
+pub fn encode_with_rows<const N: usize, const K: usize, const C: usize>(
+    graph: &SceneGraph<N>,
+    triplets: &Triplets<N, K>,
+    model: &Model<'_>,
+    scratch: &mut EncoderState<N, K, C>,
+    rows: &mut [TripletRow],
+    features: &mut NodeFeatures<N>,
+) -> Result<(), EncodeError> {
     features.clear();
     check_dims(model)?;
     if triplets.node_count() != graph.len() {
         return Err(EncodeError::TripletsMismatch);
     }
+    let Some(qkv) = rows.get_mut(..K) else {
+        return Err(EncodeError::TripletBuffer { rows: rows.len(), needed: K });
+    };
     let nodes = graph.nodes();
     for (node, x0) in nodes.iter().zip(scratch.x0.iter_mut()) {
         initial_feature(node, model, x0)?;
@@ -332,7 +387,7 @@ pub fn encode_into<const N: usize, const K: usize>(
     let units: [f32; 3 * QKV] =
         core::array::from_fn(|c| model.dims.x0_scale * tri_j.weight_scale(c));
     for i in 0..nodes.len() {
-        let message = attend(i, graph, triplets, model, &units, scratch)?;
+        let message = attend(i, graph, triplets, model, &units, scratch, qkv)?;
         let Some(x0) = scratch.x0.get(i) else { break };
         // `features` holds at most N and the graph at most N nodes.
         let _ = features.push(project(x0, &message, model));
@@ -366,13 +421,14 @@ fn initial_feature(
 }
 
 /// The message of anchor `i`: single-head attention among its triplets, then the mean.
-fn attend<const N: usize, const K: usize>(
+fn attend<const N: usize, const K: usize, const C: usize>(
     i: usize,
     graph: &SceneGraph<N>,
     triplets: &Triplets<N, K>,
     model: &Model<'_>,
     units: &[f32; 3 * QKV],
-    scratch: &mut EncoderScratch<N, K>,
+    scratch: &mut EncoderState<N, K, C>,
+    qkv: &mut [TripletRow],
 ) -> Result<[i16; QKV], EncodeError> {
     let tri_g = model.layer(LayerId::TriG);
     let shift_g = u32::from(model.dims.shift_g);
@@ -407,7 +463,7 @@ fn attend<const N: usize, const K: usize>(
         let block = GeometryBlock::FirstDistance;
         let mut row = [0i32; 3 * QKV];
         distance.source(table, block).write_row_plus(tri_g, block, shift_g, terms, &mut row);
-        let triplets_of_slot = scratch.qkv.iter_mut().zip(&geometry.cos).zip(&geometry.slot_j);
+        let triplets_of_slot = qkv.iter_mut().zip(&geometry.cos).zip(&geometry.slot_j);
         for ((acc, cos), _) in triplets_of_slot.take(count).filter(|(_, s)| **s == slot) {
             cos.source(table, GeometryBlock::Cos).write_row_plus(
                 tri_g,
@@ -425,7 +481,7 @@ fn attend<const N: usize, const K: usize>(
         let mut row = [0i32; 3 * QKV];
         distance.source(table, block).write_row_plus(tri_g, block, shift_g, terms, &mut row);
         for (acc, _) in
-            scratch.qkv.iter_mut().zip(&geometry.slot_k).take(count).filter(|(_, s)| **s == slot)
+            qkv.iter_mut().zip(&geometry.slot_k).take(count).filter(|(_, s)| **s == slot)
         {
             for ((a, r), unit) in acc.iter_mut().zip(&row).zip(units) {
                 *a = (a.wrapping_add(*r) as f32 * unit).to_bits() as i32;
@@ -440,7 +496,7 @@ fn attend<const N: usize, const K: usize>(
     // Column means of the row-softmax attention: m = Σ_t' w_t' v_t'.
     let weights = &mut scratch.attention[..count];
     weights.iter_mut().for_each(|w| *w = 0.0);
-    let qkv = &scratch.qkv[..count];
+    let qkv = qkv.get(..count).unwrap_or(&[]);
     for query in qkv {
         let mut logits = [0.0f32; K];
         for (l, key) in logits.iter_mut().zip(qkv) {

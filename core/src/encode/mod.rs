@@ -22,6 +22,7 @@ pub mod quant;
 pub mod sinusoid;
 
 pub use encoder::{
-    BOX_DIM, BOX_HIDDEN, EncodeError, EncoderScratch, FEATURE, Feature, GEOMETRY, NEIGHBOUR_CACHE,
-    NodeFeatures, QKV, X0, check_dims, encode, encode_into, feature_scores, feature_scores_by,
+    BOX_DIM, BOX_HIDDEN, EncodeError, EncoderScratch, EncoderState, FEATURE, Feature, GEOMETRY,
+    NEIGHBOUR_CACHE, NodeFeatures, QKV, TripletRow, X0, check_dims, encode, encode_into,
+    encode_with_rows, feature_scores, feature_scores_by,
 };

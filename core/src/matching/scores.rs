@@ -57,6 +57,14 @@ impl<const R: usize, const C: usize> ScoreMatrix<R, C> {
         Self { data: [[0.0; C]; R], rows: 0, cols: 0 }
     }
 
+    /// All `R × C` values as raw storage, leaving the matrix empty (0 × 0): for a caller that
+    /// lends the memory out until it next sizes the matrix.
+    pub fn lend_storage(&mut self) -> &mut [f32] {
+        self.rows = 0;
+        self.cols = 0;
+        self.data.as_flattened_mut()
+    }
+
     /// A `rows × cols` matrix of zeros.
     pub fn zeros(rows: usize, cols: usize) -> Result<Self, MatrixError> {
         let mut m = Self::new();
