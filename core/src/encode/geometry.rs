@@ -9,6 +9,8 @@
 
 use sgreg_weights::{GeometryBlock, GeometryTable, Linear, Model};
 
+use super::QKV;
+use super::encoder::TripletRow;
 use super::quant::{dot_i16, round_i16, rounding_divide_by_pot};
 use super::sinusoid::{PER_SCALAR, embed_scalar};
 
@@ -140,18 +142,17 @@ impl Source<'_> {
         tri_g: &Linear<'_>,
         block: GeometryBlock,
         shift_g: u32,
-        plus: &[i32],
-        out: &mut [i32],
+        plus: &TripletRow,
+        out: &mut TripletRow,
     ) {
         match self {
             Self::Table { lower, upper, fraction } => {
-                let (lower, _) = lower.as_chunks::<2>();
-                let (upper, _) = upper.as_chunks::<2>();
-                // Rows missing from the table add nothing.
-                let filled = lower.len().min(upper.len()).min(out.len());
-                for (o, p) in out.iter_mut().zip(plus).skip(filled) {
-                    *o = *p;
-                }
+                // Full rows as fixed-size arrays, so the loop has one known length; rows missing
+                // from the table add nothing.
+                let (Some(lower), Some(upper)) = (full_row(lower), full_row(upper)) else {
+                    *out = *plus;
+                    return;
+                };
                 for (((o, p), a), b) in out.iter_mut().zip(plus).zip(lower).zip(upper) {
                     let (a, b) =
                         (i32::from(i16::from_le_bytes(*a)), i32::from(i16::from_le_bytes(*b)));
@@ -170,4 +171,9 @@ impl Source<'_> {
             }
         }
     }
+}
+
+/// A table row as `3 · QKV` little-endian i16 (`None` when shorter).
+fn full_row(row: &[u8]) -> Option<&[[u8; 2]; 3 * QKV]> {
+    row.as_chunks::<2>().0.first_chunk::<{ 3 * QKV }>()
 }
