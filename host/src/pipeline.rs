@@ -33,8 +33,12 @@ pub const ACCEPT_MIN_INLIERS: usize = 5;
 /// without center bounds.
 pub const ACCEPT_MIN_INLIER_RATIO: f32 = 0.8;
 
-/// The workspace of one registration (≈ 100 KB, reuse it across pairs).
-pub type Workspace = CoarseWorkspace<NODES, MATCHES>;
+/// Neighbour terms the host's encoder keeps: every (node, side) of a 64-node graph, so no
+/// term is computed twice (the device keeps 32; results are the same either way).
+pub const HOST_NEIGHBOUR_CACHE: usize = 2 * NODES;
+
+/// The workspace of one registration (≈ 200 KB, reuse it across pairs).
+pub type Workspace = CoarseWorkspace<NODES, MATCHES, HOST_NEIGHBOUR_CACHE>;
 
 /// A node match between the two scenes.
 #[derive(Debug, Clone, Copy, PartialEq)]

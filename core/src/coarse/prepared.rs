@@ -12,8 +12,8 @@ use crate::matching::{Match, ScoreMatrix};
 use crate::pose::{Correspondences, GncResult, gnc_tls};
 
 /// The encoder scratch of a workspace (the published K triplets per node).
-pub(crate) type Encoder<const N: usize> =
-    EncoderScratch<N, { crate::graph::triplets::DEFAULT_TRIPLETS_PER_NODE }>;
+pub(crate) type Encoder<const N: usize, const C: usize> =
+    EncoderScratch<N, { crate::graph::triplets::DEFAULT_TRIPLETS_PER_NODE }, C>;
 
 /// One graph as a workspace holds it: ceilings dropped, with its edges, triplets and (after
 /// encoding) its int8 node features.
@@ -63,10 +63,10 @@ impl<const N: usize> PreparedGraph<N> {
     }
 
     /// The int8 features of the prepared graph.
-    pub(crate) fn encode(
+    pub(crate) fn encode<const C: usize>(
         &mut self,
         model: &sgreg_weights::Model<'_>,
-        encoder: &mut Encoder<N>,
+        encoder: &mut Encoder<N, C>,
     ) -> Result<(), CoarseError> {
         encode_into(&self.graph, &self.triplets, model, encoder, &mut self.features)?;
         Ok(())

@@ -2,26 +2,28 @@
 
 use super::prepared::{Encoder, PoseBuffers, PreparedGraph};
 use super::{CoarseConfig, CoarseError, CoarseResult};
-use crate::encode::{Feature, feature_scores};
+use crate::encode::{Feature, NEIGHBOUR_CACHE, feature_scores};
 use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{Descriptors, Match, match_nodes};
 
-/// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches.
+/// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches,
+/// the encoder keeping `C` neighbour terms (more entries: fewer recomputed terms, the same
+/// results; 0.8 KB each).
 #[derive(Debug, Clone)]
-pub struct CoarseWorkspace<const N: usize, const M: usize> {
+pub struct CoarseWorkspace<const N: usize, const M: usize, const C: usize = NEIGHBOUR_CACHE> {
     /// `[source, reference]`.
     sides: [PreparedGraph<N>; 2],
     buffers: PoseBuffers<N, M>,
-    encoder: Encoder<N>,
+    encoder: Encoder<N, C>,
 }
 
-impl<const N: usize, const M: usize> Default for CoarseWorkspace<N, M> {
+impl<const N: usize, const M: usize, const C: usize> Default for CoarseWorkspace<N, M, C> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<const N: usize, const M: usize> CoarseWorkspace<N, M> {
+impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
     /// Empty buffers.
     pub const fn new() -> Self {
         Self {

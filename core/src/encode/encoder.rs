@@ -106,12 +106,12 @@ pub const NEIGHBOUR_CACHE: usize = 12;
 /// both, no second copy).
 pub type TripletRow = [i32; 3 * QKV];
 
-/// Buffers of one encoding of a graph of up to `N` nodes with up to `K` triplets per node
-/// (64 B per node plus ≈ 0.9 KB per triplet slot and 9 KB of neighbour terms; put it in a
-/// `static` on firmware).
+/// Buffers of one encoding of a graph of up to `N` nodes with up to `K` triplets per node and
+/// a neighbour-term cache of `C` entries (64 B per node plus ≈ 0.9 KB per triplet slot and
+/// 0.8 KB per cache entry; put it in a `static` on firmware).
 #[derive(Debug, Clone)]
-pub struct EncoderScratch<const N: usize, const K: usize> {
-    state: EncoderState<N, K>,
+pub struct EncoderScratch<const N: usize, const K: usize, const C: usize = NEIGHBOUR_CACHE> {
+    state: EncoderState<N, K, C>,
     /// The triplet buffer, [`K`] rows.
     qkv: [TripletRow; K],
 }
@@ -272,19 +272,19 @@ fn slot_of<const K: usize>(
     at
 }
 
-impl<const N: usize, const K: usize> Default for EncoderScratch<N, K> {
+impl<const N: usize, const K: usize, const C: usize> Default for EncoderScratch<N, K, C> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<const N: usize, const K: usize> EncoderScratch<N, K> {
+impl<const N: usize, const K: usize, const C: usize> EncoderScratch<N, K, C> {
     /// Zeroed buffers.
     pub const fn new() -> Self {
         Self { state: EncoderState::new(), qkv: [[0; 3 * QKV]; K] }
     }
 
-    /// Uses only `entries` (clamped to 1..=[`NEIGHBOUR_CACHE`]) of the neighbour-term cache:
+    /// Uses only `entries` (clamped to 1..=C) of the neighbour-term cache:
     /// fewer entries mean more recomputation, never other results (the tests use it to show
     /// exactly that).
     pub fn limit_neighbour_cache(&mut self, entries: usize) {
@@ -336,11 +336,11 @@ fn linear_i8<const I: usize, const O: usize>(
 /// Encodes every node of `graph` with the triplets built from it.
 ///
 /// Deterministic: integer layers are exact, and the float steps run in a fixed order.
-pub fn encode<const N: usize, const K: usize>(
+pub fn encode<const N: usize, const K: usize, const C: usize>(
     graph: &SceneGraph<N>,
     triplets: &Triplets<N, K>,
     model: &Model<'_>,
-    scratch: &mut EncoderScratch<N, K>,
+    scratch: &mut EncoderScratch<N, K, C>,
 ) -> Result<NodeFeatures<N>, EncodeError> {
     let mut features = NodeFeatures::new();
     encode_into(graph, triplets, model, scratch, &mut features)?;
@@ -349,11 +349,11 @@ pub fn encode<const N: usize, const K: usize>(
 
 /// [`encode`] into `features` (cleared first; 8.4 KB for 64 nodes, so no copy on a small
 /// stack). On error `features` is empty.
-pub fn encode_into<const N: usize, const K: usize>(
+pub fn encode_into<const N: usize, const K: usize, const C: usize>(
     graph: &SceneGraph<N>,
     triplets: &Triplets<N, K>,
     model: &Model<'_>,
-    scratch: &mut EncoderScratch<N, K>,
+    scratch: &mut EncoderScratch<N, K, C>,
     features: &mut NodeFeatures<N>,
 ) -> Result<(), EncodeError> {
     encode_with_rows(graph, triplets, model, &mut scratch.state, &mut scratch.qkv, features)
