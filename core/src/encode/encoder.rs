@@ -136,40 +136,30 @@ enum Side {
     Second,
 }
 
-/// `C` neighbour terms with the tick each was last used (0: empty).
+/// `C` neighbour terms with their keys and next uses.
 #[derive(Debug, Clone)]
 struct NeighbourCache<const C: usize> {
     /// Entries in use, 1..=C; 0 (the default) for all of them, so a zeroed scratch is a valid
     /// one (on firmware it then sits in .bss, not in .data and flash).
     limit: usize,
-    keys: [(usize, Side); C],
-    used: [u32; C],
+    /// `2 · node + side + 1` of each entry, 0 when empty (one integer compare per entry).
+    keys: [u32; C],
+    /// Entries filled since [`Self::clear`]: they fill in order and are only ever replaced,
+    /// so the empty ones are those from `filled` on.
+    filled: usize,
     /// The next anchor after the entry's last fetch that needs it (`usize::MAX − 1`: none).
     next: [usize; C],
     terms: [[i32; 3 * QKV]; C],
-    tick: u32,
 }
 
 impl<const C: usize> NeighbourCache<C> {
     const fn new() -> Self {
-        Self {
-            limit: 0,
-            keys: [(0, Side::First); C],
-            used: [0; C],
-            next: [0; C],
-            terms: [[0; 3 * QKV]; C],
-            tick: 0,
-        }
+        Self { limit: 0, keys: [0; C], filled: 0, next: [0; C], terms: [[0; 3 * QKV]; C] }
     }
 
     fn clear(&mut self) {
-        self.used = [0; C];
-        self.tick = 0;
-    }
-
-    /// Starts a new anchor: entries fetched from now on are marked as used by it.
-    fn begin_anchor(&mut self) {
-        self.tick = self.tick.wrapping_add(1).max(1);
+        self.keys = [0; C];
+        self.filled = 0;
     }
 
     /// The terms of `node` on `side`, computed from its x⁰ when not cached. A miss replaces
@@ -187,19 +177,28 @@ impl<const C: usize> NeighbourCache<C> {
         triplets: &Triplets<N, K>,
     ) -> &[i32; 3 * QKV] {
         let entries = if self.limit == 0 { C } else { self.limit.min(C) };
-        let hit = (0..entries).find(|&e| self.used[e] != 0 && self.keys[e] == (node, side));
+        // Node indices fit u32 by far (graphs hold at most u16::MAX + 1 nodes).
+        let key = (2 * node as u32 + u32::from(side == Side::Second)).wrapping_add(1);
+        let filled = self.filled.min(entries);
+        let hit = self.keys.get(..filled).and_then(|keys| keys.iter().position(|&k| k == key));
         let entry = match hit {
             Some(entry) => entry,
             None => {
-                let mut entry = 0;
-                let mut furthest = 0;
-                for e in 0..entries {
-                    let next = if self.used[e] == 0 { usize::MAX } else { self.next[e] };
-                    if next > furthest {
-                        (entry, furthest) = (e, next);
+                // An empty entry if there is one, else the first whose next use is furthest.
+                let entry = if filled < entries {
+                    self.filled = filled + 1;
+                    filled
+                } else {
+                    let mut entry = 0;
+                    let mut furthest = 0;
+                    for (e, &next) in self.next.iter().enumerate().take(entries) {
+                        if next > furthest {
+                            (entry, furthest) = (e, next);
+                        }
                     }
-                }
-                self.keys[entry] = (node, side);
+                    entry
+                };
+                self.keys[entry] = key;
                 // The bias is added once per triplet: with the first neighbour's term.
                 let layer =
                     model.layer(if side == Side::First { LayerId::TriJ } else { LayerId::TriK });
@@ -213,15 +212,18 @@ impl<const C: usize> NeighbourCache<C> {
                 entry
             }
         };
-        let uses = |a: usize| {
-            triplets.of(a).iter().any(|t| {
-                let end = if side == Side::First { t.j } else { t.k };
-                usize::from(end) == node
-            })
-        };
-        self.next[entry] =
-            (anchor + 1..triplets.node_count()).find(|&a| uses(a)).unwrap_or(usize::MAX - 1);
-        self.used[entry] = self.tick;
+        // Next uses only matter once every entry is taken: not when the cache has room for
+        // every (node, side) of the graph.
+        if entries < 2 * triplets.node_count() {
+            let uses = |a: usize| {
+                triplets.of(a).iter().any(|t| {
+                    let end = if side == Side::First { t.j } else { t.k };
+                    usize::from(end) == node
+                })
+            };
+            self.next[entry] =
+                (anchor + 1..triplets.node_count()).find(|&a| uses(a)).unwrap_or(usize::MAX - 1);
+        }
         &self.terms[entry]
     }
 }
@@ -455,7 +457,6 @@ fn attend<const N: usize, const K: usize, const C: usize>(
     // Pass 2, second neighbour by second neighbour: its distance term plus its x⁰ terms complete
     // each of its triplets' accumulators, which are then stored as f32 at their channel's
     // scale (wrapping integer sums until then, so the order does not matter).
-    scratch.neighbours.begin_anchor();
     let geometry = &scratch.geometry;
     for (slot, (node, distance)) in geometry.first.iter().enumerate().take(distinct_j) {
         let x0 = scratch.x0.get(*node).ok_or(EncodeError::TripletsMismatch)?;
