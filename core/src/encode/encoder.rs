@@ -324,12 +324,11 @@ fn linear_i8<const I: usize, const O: usize>(
     out: &mut [i8; O],
     relu: bool,
 ) {
-    // Fixed widths let the compiler unroll these small layers; rows missing from the weights
-    // (a model of other dimensions, refused by `check_dims`) read as zeros.
+    // Fixed widths let the compiler unroll these small layers. A parsed model has every row
+    // (its shapes are checked against its dimensions, and those by `check_dims`).
     let (rows, _) = layer.weights().as_chunks::<I>();
-    let rows = rows.iter().map(Some).chain(core::iter::repeat(None));
     for (c, (o, row)) in out.iter_mut().zip(rows).enumerate() {
-        let sum = row.map_or(0, |row| dot(row, inputs.iter().copied()));
+        let sum = dot(row, inputs.iter().copied());
         let v = requantize_i8(layer.bias(c).wrapping_add(sum), layer.multiplier(c), layer.shift(c));
         *o = if relu { v.max(0) } else { v };
     }
