@@ -9,6 +9,7 @@
 use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
 
+use super::spin::SPIN_DIM;
 use crate::robust::verify::normal_of;
 
 /// Bins per angle; the descriptor has three angles.
@@ -34,6 +35,8 @@ pub struct FeatureCloud {
     spfh: Vec<Option<[f32; FPFH_DIM]>>,
     /// FPFH of each point, computed when first needed (a node in several matches asks again).
     fpfh: Vec<Option<[f32; FPFH_DIM]>>,
+    /// Spin image of each point, likewise.
+    pub(super) spin: Vec<Option<[f32; SPIN_DIM]>>,
 }
 
 fn near(tree: &KdTree<f32, 3>, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
@@ -61,6 +64,7 @@ impl FeatureCloud {
             normals: vec![None; points.len()],
             spfh: vec![None; points.len()],
             fpfh: vec![None; points.len()],
+            spin: vec![None; points.len()],
             points,
             centroid,
             normal_radius: NORMAL_RADIUS_VOXELS * voxel,

@@ -16,8 +16,11 @@ pub const HEIGHT_BINS: usize = 8;
 pub const SPIN_DIM: usize = RADIAL_BINS * HEIGHT_BINS;
 
 impl FeatureCloud {
-    /// The spin image of point `i`.
+    /// The spin image of point `i` (cached: a node in several matches asks again).
     pub fn spin_image(&mut self, i: usize) -> [f32; SPIN_DIM] {
+        if let Some(image) = self.spin[i] {
+            return image;
+        }
         let (p, n) = (self.points[i], self.normal(i));
         let radius = self.feature_radius();
         let mut image = [0f32; SPIN_DIM];
@@ -40,6 +43,7 @@ impl FeatureCloud {
         if count > 0 {
             image.iter_mut().for_each(|v| *v *= 100.0 / count as f32);
         }
+        self.spin[i] = Some(image);
         image
     }
 }

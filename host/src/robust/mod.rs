@@ -5,6 +5,7 @@
 pub mod bitgraph;
 pub mod clique;
 pub mod compat;
+pub mod grid;
 pub mod hybrid;
 pub mod synthetic;
 pub mod thinning;

@@ -6,7 +6,7 @@
 //! similarity `σ² / (σ² + r²)` of both the point-to-point and the point-to-plane residual
 //! (σ = voxel size), averaged over source points. 1 is a perfect overlap, 0 no overlap.
 
-use std::collections::HashSet;
+use std::sync::OnceLock;
 
 use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{
@@ -15,6 +15,7 @@ use nalgebra::{
 };
 use sgreg_core::pose::{Model, Transform};
 
+use super::grid::Grid;
 use crate::metrics::Transform64;
 
 /// Published verification voxel, metres.
@@ -26,31 +27,32 @@ pub const ICP_MAX_DISTANCE_M: f64 = 0.5;
 /// Neighbours used to estimate a normal.
 const NORMAL_NEIGHBOURS: usize = 10;
 
-/// Cell of the reach grid, metres: the largest pair distance ICP and verification use.
-const REACH_CELL_M: f64 = 0.5;
+/// Cell of the search grid in voxels: ICP and verification look at most 3 voxels far
+/// (fine: 15 cm on 5 cm voxels; coarse: 0.5 m on 0.2 m; verification 0.5 m on 0.5 m), so a
+/// query reads the 27 cells around it.
+const GRID_CELL_VOXELS: f64 = 3.0;
 
-/// A voxel-downsampled cloud (centroid per voxel), its normals and a kd-tree over it.
+/// A voxel-downsampled cloud (centroid per voxel) and, built on the first query, its normals
+/// and search index: a cloud only ever moved onto another (the source side of ICP and
+/// verification) never pays for them.
 pub struct Cloud {
     /// Voxel centroids, metres.
     pub points: Vec<Point3<f64>>,
+    /// Voxel edge, metres.
+    voxel: f64,
+    index: OnceLock<Index>,
+}
+
+/// What queries against a [`Cloud`] need.
+struct Index {
     /// Unit normal per point (PCA of its neighbours; +z when undetermined).
-    pub normals: Vec<Vector3<f64>>,
-    tree: KdTree<f64, 3>,
-    /// Cells of [`REACH_CELL_M`] holding a point or next to one: a query outside them has no
-    /// point within [`REACH_CELL_M`], so it skips the kd-tree (most of a large cloud, when the
-    /// other cloud is a few requested nodes).
-    reach: HashSet<[i64; 3]>,
+    normals: Vec<Vector3<f64>>,
+    /// Nearest neighbours within a radius (ICP, verification).
+    grid: Grid,
 }
 
-fn reach_cell(p: &Point3<f64>) -> [i64; 3] {
-    [p.x, p.y, p.z].map(|v| (v / REACH_CELL_M).floor() as i64)
-}
-
-impl Cloud {
-    /// Downsamples `points` to one centroid per `voxel`-sized cube (sorted by voxel key, so the
-    /// order does not depend on the input order) and estimates normals.
-    pub fn new(points: &[Point3<f32>], voxel: f64) -> Self {
-        let points = crate::voxel::voxel_centroids(points, voxel);
+impl Index {
+    fn new(points: &[Point3<f64>], voxel: f64) -> Self {
         let mut tree: KdTree<f64, 3> = KdTree::new();
         for (i, p) in points.iter().enumerate() {
             tree.add(&[p.x, p.y, p.z], i as u64);
@@ -62,30 +64,34 @@ impl Cloud {
                 normal_of(near.iter().filter_map(|n| points.get(n.item as usize)))
             })
             .collect();
-        let mut reach = HashSet::new();
-        for p in &points {
-            let [x, y, z] = reach_cell(p);
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        reach.insert([x + dx, y + dy, z + dz]);
-                    }
-                }
-            }
-        }
-        Self { points, normals, tree, reach }
+        Self { normals, grid: Grid::new(points, GRID_CELL_VOXELS * voxel) }
+    }
+}
+
+impl Cloud {
+    /// Downsamples `points` to one centroid per `voxel`-sized cube (sorted by voxel key, so the
+    /// order does not depend on the input order); normals and the index wait for a query.
+    pub fn new(points: &[Point3<f32>], voxel: f64) -> Self {
+        let points = crate::voxel::voxel_centroids(points, voxel);
+        Self { points, voxel, index: OnceLock::new() }
+    }
+
+    fn index(&self) -> &Index {
+        self.index.get_or_init(|| Index::new(&self.points, self.voxel))
+    }
+
+    /// Unit normal per point (PCA of its 10 nearest neighbours; +z when undetermined).
+    pub fn normals(&self) -> &[Vector3<f64>] {
+        &self.index().normals
     }
 
     /// Index and squared distance of the point nearest to `p`, when it is within
-    /// `max_distance` (the reach grid answers "none" without a search for most far queries).
+    /// `max_distance` (ties: the lower index).
     fn nearest_within(&self, p: &Point3<f64>, max_distance: f64) -> Option<(usize, f64)> {
-        if self.points.is_empty()
-            || (max_distance <= REACH_CELL_M && !self.reach.contains(&reach_cell(p)))
-        {
+        if self.points.is_empty() {
             return None;
         }
-        let n = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
-        (n.distance <= max_distance * max_distance).then_some((n.item as usize, n.distance))
+        self.index().grid.nearest_within(p, max_distance)
     }
 }
 
@@ -130,7 +136,7 @@ pub fn verification_score(
         .filter_map(|p| {
             let q = t * p;
             let (j, d2) = reference.nearest_within(&q, max_distance)?;
-            let plane = reference.normals[j].dot(&(q - reference.points[j]));
+            let plane = reference.normals()[j].dot(&(q - reference.points[j]));
             Some(0.5 * (similarity(d2) + similarity(plane * plane)))
         })
         .sum();
@@ -164,7 +170,7 @@ pub fn icp(
         for p in src.points.iter().step_by(stride) {
             let q = t * p;
             let Some((j, _)) = reference.nearest_within(&q, max_distance) else { continue };
-            let n = reference.normals[j];
+            let n = reference.normals()[j];
             let r = n.dot(&(q - reference.points[j]));
             // d r / d(ω, v) for q' = (I + [ω]×) q + v.
             let j6 = Vector6::new(

@@ -1,0 +1,200 @@
+//! A uniform grid over a cloud for the one query ICP and verification ask millions of times:
+//! the nearest point within a radius of a few voxels.
+//!
+//! Written here rather than taken from kiddo (whose kd-tree answers the unbounded nearest
+//! neighbour, so a query with nothing in reach still descends the tree): with cells as large as
+//! the radius, a query reads at most the 27 cells around it, skips those farther than its best
+//! pair so far, and a query with nothing in reach (most source points when the reference is a
+//! few requested nodes) reads only empty cells. Answers are exact; ties go to the lower index.
+
+use nalgebra::Point3;
+
+/// Most cells a grid allocates; a cloud spread wider gets larger cells (still exact, slower).
+const MAX_CELLS: usize = 1 << 22;
+
+/// Points bucketed by cell, each bucket's points contiguous and in index order.
+pub struct Grid {
+    /// Cell edge, metres.
+    cell: f64,
+    /// Corner of cell (0, 0, 0), metres.
+    origin: [f64; 3],
+    /// Cells per axis.
+    dims: [usize; 3],
+    /// Bucket `c` is `items[starts[c]..starts[c + 1]]`.
+    starts: Vec<u32>,
+    /// `(point index, coordinates)` in cell order.
+    items: Vec<(u32, [f64; 3])>,
+}
+
+impl Grid {
+    /// Buckets `points` into cells of at least `cell` metres (larger when the cloud would need
+    /// more than [`MAX_CELLS`]).
+    pub fn new(points: &[Point3<f64>], cell: f64) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for p in points {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        if points.is_empty() {
+            (lo, hi) = ([0.0; 3], [0.0; 3]);
+        }
+        let count = |cell: f64| [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell).floor() as usize + 1);
+        let mut cell = cell;
+        let cells = |cell: f64| count(cell).iter().fold(1usize, |n, &d| n.saturating_mul(d));
+        while cells(cell) > MAX_CELLS {
+            cell *= 2.0;
+        }
+        let dims = count(cell);
+        let mut grid = Self { cell, origin: lo, dims, starts: Vec::new(), items: Vec::new() };
+        let cells: Vec<usize> = points.iter().map(|p| grid.flat(grid.key(p))).collect();
+        // Counting sort by cell: stable, so each bucket keeps index order.
+        let mut starts = vec![0u32; dims.iter().product::<usize>() + 1];
+        for &c in &cells {
+            starts[c + 1] += 1;
+        }
+        for c in 1..starts.len() {
+            starts[c] += starts[c - 1];
+        }
+        let mut next = starts.clone();
+        let mut items = vec![(0u32, [0.0; 3]); points.len()];
+        for (i, (&c, p)) in cells.iter().zip(points).enumerate() {
+            items[next[c] as usize] = (i as u32, [p.x, p.y, p.z]);
+            next[c] += 1;
+        }
+        grid.starts = starts;
+        grid.items = items;
+        grid
+    }
+
+    /// Cell coordinates of `p` (may lie outside the grid).
+    fn key(&self, p: &Point3<f64>) -> [i64; 3] {
+        [0, 1, 2].map(|a| ((p[a] - self.origin[a]) / self.cell).floor() as i64)
+    }
+
+    fn flat(&self, k: [i64; 3]) -> usize {
+        let [x, y, z] = k.map(|v| v as usize);
+        (x * self.dims[1] + y) * self.dims[2] + z
+    }
+
+    /// Index and squared distance of the point nearest to `p` within `max_distance` metres.
+    pub fn nearest_within(&self, p: &Point3<f64>, max_distance: f64) -> Option<(usize, f64)> {
+        let q = [p.x, p.y, p.z];
+        let key = self.key(p);
+        let reach = (max_distance / self.cell).ceil().max(1.0) as i64;
+        let mut bound = max_distance * max_distance;
+        let mut best: Option<(u32, f64)> = None;
+        // Squared gap along axis `a` between `q` and cell row `k`.
+        let gap = |a: usize, k: i64| {
+            let (start, end) = (self.origin[a] + k as f64 * self.cell, self.origin[a]);
+            let end = end + (k + 1) as f64 * self.cell;
+            let d = if q[a] < start {
+                start - q[a]
+            } else if q[a] > end {
+                q[a] - end
+            } else {
+                0.0
+            };
+            d * d
+        };
+        let range = |a: usize| {
+            let lo = key[a].saturating_sub(reach).max(0);
+            let hi = key[a].saturating_add(reach).min(self.dims[a] as i64 - 1);
+            lo..=hi
+        };
+        for x in range(0) {
+            let gx = gap(0, x);
+            if gx > bound {
+                continue;
+            }
+            for y in range(1) {
+                let gxy = gx + gap(1, y);
+                if gxy > bound {
+                    continue;
+                }
+                for z in range(2) {
+                    if gxy + gap(2, z) > bound {
+                        continue;
+                    }
+                    let c = self.flat([x, y, z]);
+                    let bucket = &self.items[self.starts[c] as usize..self.starts[c + 1] as usize];
+                    for &(i, r) in bucket {
+                        let d2 =
+                            (r[0] - q[0]).powi(2) + (r[1] - q[1]).powi(2) + (r[2] - q[2]).powi(2);
+                        let better = match best {
+                            None => d2 <= bound,
+                            Some((j, b)) => d2 < b || (d2 == b && i < j),
+                        };
+                        if better {
+                            best = Some((i, d2));
+                            bound = d2;
+                        }
+                    }
+                }
+            }
+        }
+        best.map(|(i, d2)| (i as usize, d2))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute force: the lowest index among the nearest points within reach.
+    fn brute(points: &[Point3<f64>], q: &Point3<f64>, r: f64) -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64)> = None;
+        for (i, p) in points.iter().enumerate() {
+            let d2 = (p - q).norm_squared();
+            if d2 <= r * r && best.is_none_or(|(_, b)| d2 < b) {
+                best = Some((i, d2));
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn answers_equal_a_brute_force_search() {
+        // A deterministic scatter: a lattice with irrational offsets, plus duplicates for ties.
+        let mut points: Vec<Point3<f64>> = (0..600)
+            .map(|i| {
+                let f = i as f64;
+                Point3::new(
+                    (f * 0.618_034).fract() * 3.0,
+                    (f * 0.414_214).fract() * 2.0,
+                    (f * 0.732_051).fract(),
+                )
+            })
+            .collect();
+        points.extend(points[..20].to_vec());
+        let grid = Grid::new(&points, 0.15);
+        for i in 0..500 {
+            let f = i as f64;
+            let q = Point3::new(
+                (f * 0.3).sin() * 2.0 + 1.5,
+                (f * 0.7).cos() * 1.5 + 1.0,
+                (f * 0.11).fract() * 1.4 - 0.2,
+            );
+            for r in [0.05, 0.15, 0.4] {
+                assert_eq!(grid.nearest_within(&q, r), brute(&points, &q, r), "{q} {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_wide_cloud_gets_larger_cells_and_stays_exact() {
+        let points = vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1e4, 1e4, 1e3),
+            Point3::new(0.1, 0.0, 0.0),
+        ];
+        let grid = Grid::new(&points, 0.15);
+        assert!(grid.starts.len() <= MAX_CELLS + 1);
+        let q = Point3::new(0.09, 0.0, 0.0);
+        assert_eq!(grid.nearest_within(&q, 0.15), brute(&points, &q, 0.15));
+        assert_eq!(grid.nearest_within(&q, 0.15).map(|n| n.0), Some(2));
+        assert_eq!(grid.nearest_within(&Point3::new(5e3, 5e3, 5e2), 0.15), None);
+        assert_eq!(Grid::new(&[], 0.1).nearest_within(&Point3::origin(), 1.0), None);
+    }
+}
