@@ -10,6 +10,7 @@ use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
 
 use super::spin::SPIN_DIM;
+use crate::robust::grid::Grid;
 use crate::robust::verify::normal_of;
 
 /// Bins per angle; the descriptor has three angles.
@@ -29,7 +30,10 @@ pub struct FeatureCloud {
     normals: Vec<Option<Vector3<f32>>>,
     centroid: Vector3<f32>,
     normal_radius: f32,
+    /// Nearest point of a node sample.
     tree: KdTree<f32, 3>,
+    /// Radius searches (normals, features); cells of the normal radius.
+    grid: Grid,
     feature_radius: f32,
     /// SPFH of each point, computed when first needed.
     spfh: Vec<Option<[f32; FPFH_DIM]>>,
@@ -39,13 +43,21 @@ pub struct FeatureCloud {
     pub(super) spin: Vec<Option<[f32; SPIN_DIM]>>,
 }
 
-fn near(tree: &KdTree<f32, 3>, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
-    let mut found: Vec<(usize, f32)> = tree
-        .within_unsorted::<SquaredEuclidean>(&[p.x, p.y, p.z], radius * radius)
-        .into_iter()
-        .map(|n| (n.item as usize, n.distance.sqrt()))
-        .collect();
-    // Deterministic order, whatever the tree's traversal.
+/// Points of `points` within `radius` of `p`, `(index, distance)` by index. Distances are
+/// measured in f32 as kiddo's `SquaredEuclidean` does (`0 + dx² + dy² + dz²`, kept when
+/// `≤ radius²`); the grid only proposes candidates (its cells reach a little farther).
+fn near(grid: &Grid, points: &[Point3<f32>], p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
+    let mut found: Vec<(usize, f32)> = Vec::new();
+    let reach = f64::from(radius) * (1.0 + 1e-4);
+    grid.visit_near(&p.cast::<f64>(), reach, |j| {
+        let q = points[j];
+        let d2 =
+            0.0 + (p.x - q.x) * (p.x - q.x) + (p.y - q.y) * (p.y - q.y) + (p.z - q.z) * (p.z - q.z);
+        if d2 <= radius * radius {
+            found.push((j, d2.sqrt()));
+        }
+    });
+    // Deterministic order, whatever the cells' order.
     found.sort_unstable_by_key(|&(i, _)| i);
     found
 }
@@ -60,6 +72,9 @@ impl FeatureCloud {
         }
         let centroid =
             points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
+        let normal_radius = NORMAL_RADIUS_VOXELS * voxel;
+        let as_f64: Vec<Point3<f64>> = points.iter().map(|p| p.cast::<f64>()).collect();
+        let grid = Grid::new(&as_f64, f64::from(normal_radius));
         Self {
             normals: vec![None; points.len()],
             spfh: vec![None; points.len()],
@@ -67,8 +82,9 @@ impl FeatureCloud {
             spin: vec![None; points.len()],
             points,
             centroid,
-            normal_radius: NORMAL_RADIUS_VOXELS * voxel,
+            normal_radius,
             tree,
+            grid,
             feature_radius: FEATURE_RADIUS_VOXELS * voxel,
         }
     }
@@ -79,7 +95,7 @@ impl FeatureCloud {
             return n;
         }
         let p = self.points[i];
-        let neighbours = near(&self.tree, &p, self.normal_radius);
+        let neighbours = near(&self.grid, &self.points, &p, self.normal_radius);
         let near: Vec<Point3<f64>> =
             neighbours.iter().map(|&(j, _)| self.points[j].cast::<f64>()).collect();
         let mut n = normal_of(near.iter()).cast::<f32>();
@@ -92,7 +108,7 @@ impl FeatureCloud {
 
     /// Points within the feature radius of point `i`, `(index, distance)` by index.
     pub(super) fn feature_neighbours(&self, i: usize) -> Vec<(usize, f32)> {
-        near(&self.tree, &self.points[i], self.feature_radius)
+        near(&self.grid, &self.points, &self.points[i], self.feature_radius)
     }
 
     /// The feature radius, metres.
@@ -117,7 +133,7 @@ impl FeatureCloud {
         let neighbours = match neighbours {
             Some(given) => given,
             None => {
-                searched = near(&self.tree, &p, self.feature_radius);
+                searched = near(&self.grid, &self.points, &p, self.feature_radius);
                 &searched
             }
         };
@@ -162,7 +178,7 @@ impl FeatureCloud {
             return f;
         }
         let p = self.points[i];
-        let neighbours = near(&self.tree, &p, self.feature_radius);
+        let neighbours = near(&self.grid, &self.points, &p, self.feature_radius);
         let mut out = self.spfh(i, Some(&neighbours));
         let mut weight_sum = 0.0;
         let mut acc = [0f32; FPFH_DIM];

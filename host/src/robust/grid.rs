@@ -81,14 +81,48 @@ impl Grid {
     /// Index and squared distance of the point nearest to `p` within `max_distance` metres.
     pub fn nearest_within(&self, p: &Point3<f64>, max_distance: f64) -> Option<(usize, f64)> {
         let q = [p.x, p.y, p.z];
+        let mut best: Option<(u32, f64)> = None;
+        self.scan(p, max_distance, |i, r, bound| {
+            let d2 = (r[0] - q[0]).powi(2) + (r[1] - q[1]).powi(2) + (r[2] - q[2]).powi(2);
+            let better = match best {
+                None => d2 <= bound,
+                Some((j, b)) => d2 < b || (d2 == b && i < j),
+            };
+            if better {
+                best = Some((i, d2));
+                return d2;
+            }
+            bound
+        });
+        best.map(|(i, d2)| (i as usize, d2))
+    }
+
+    /// Calls `visit` with the index of every point in the cells that come within `radius` of
+    /// `p`: a superset of the points within `radius`, for a caller that measures (and so
+    /// rounds) distances its own way.
+    pub fn visit_near(&self, p: &Point3<f64>, radius: f64, mut visit: impl FnMut(usize)) {
+        self.scan(p, radius, |i, _, bound| {
+            visit(i as usize);
+            bound
+        });
+    }
+
+    /// Walks the cells within `max_distance` of `p`, skipping those farther than the current
+    /// bound; `visit(index, point, bound)` returns the new bound (squared metres).
+    fn scan(
+        &self,
+        p: &Point3<f64>,
+        max_distance: f64,
+        mut visit: impl FnMut(u32, &[f64; 3], f64) -> f64,
+    ) {
+        let q = [p.x, p.y, p.z];
         let key = self.key(p);
         let reach = (max_distance / self.cell).ceil().max(1.0) as i64;
         let mut bound = max_distance * max_distance;
-        let mut best: Option<(u32, f64)> = None;
         // Squared gap along axis `a` between `q` and cell row `k`.
         let gap = |a: usize, k: i64| {
-            let (start, end) = (self.origin[a] + k as f64 * self.cell, self.origin[a]);
-            let end = end + (k + 1) as f64 * self.cell;
+            let start = self.origin[a] + k as f64 * self.cell;
+            let end = self.origin[a] + (k + 1) as f64 * self.cell;
             let d = if q[a] < start {
                 start - q[a]
             } else if q[a] > end {
@@ -119,22 +153,12 @@ impl Grid {
                     }
                     let c = self.flat([x, y, z]);
                     let bucket = &self.items[self.starts[c] as usize..self.starts[c + 1] as usize];
-                    for &(i, r) in bucket {
-                        let d2 =
-                            (r[0] - q[0]).powi(2) + (r[1] - q[1]).powi(2) + (r[2] - q[2]).powi(2);
-                        let better = match best {
-                            None => d2 <= bound,
-                            Some((j, b)) => d2 < b || (d2 == b && i < j),
-                        };
-                        if better {
-                            best = Some((i, d2));
-                            bound = d2;
-                        }
+                    for (i, r) in bucket {
+                        bound = visit(*i, r, bound);
                     }
                 }
             }
         }
-        best.map(|(i, d2)| (i as usize, d2))
     }
 }
 
@@ -180,6 +204,23 @@ mod tests {
                 assert_eq!(grid.nearest_within(&q, r), brute(&points, &q, r), "{q} {r}");
             }
         }
+    }
+
+    #[test]
+    fn visiting_covers_every_point_within_the_radius() {
+        let points: Vec<Point3<f64>> = (0..400)
+            .map(|i| {
+                let f = f64::from(i);
+                Point3::new((f * 0.618_034).fract(), (f * 0.414_214).fract(), (f * 0.1).fract())
+            })
+            .collect();
+        let grid = Grid::new(&points, 0.1);
+        let q = Point3::new(0.5, 0.5, 0.5);
+        let mut seen = Vec::new();
+        grid.visit_near(&q, 0.25, |i| seen.push(i));
+        let within = (0..points.len()).filter(|&i| (points[i] - q).norm() <= 0.25);
+        assert!(within.clone().count() > 10);
+        assert!(within.into_iter().all(|i| seen.contains(&i)));
     }
 
     #[test]
