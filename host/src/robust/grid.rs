@@ -97,6 +97,33 @@ impl Grid {
         best.map(|(i, d2)| (i as usize, d2))
     }
 
+    /// The `k` points nearest to `p`, `(index, squared distance)` nearest first (ties: the lower
+    /// index); fewer when the cloud has fewer. Searches a ball of one cell, doubled until it
+    /// holds `k` points or covers the grid: every point outside the ball is farther than all
+    /// inside, so the answer is exact.
+    pub fn nearest_n(&self, p: &Point3<f64>, k: usize) -> Vec<(usize, f64)> {
+        let q = [p.x, p.y, p.z];
+        let span = self.dims.iter().copied().max().unwrap_or(1) as f64 * self.cell;
+        let mut radius = self.cell;
+        loop {
+            let mut found: Vec<(usize, f64)> = Vec::new();
+            let r2 = radius * radius;
+            self.scan(p, radius, |i, r, bound| {
+                let d2 = (r[0] - q[0]).powi(2) + (r[1] - q[1]).powi(2) + (r[2] - q[2]).powi(2);
+                if d2 <= r2 {
+                    found.push((i as usize, d2));
+                }
+                bound
+            });
+            if found.len() >= k || radius > 2.0 * span {
+                found.sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+                found.truncate(k);
+                return found;
+            }
+            radius *= 2.0;
+        }
+    }
+
     /// Calls `visit` with the index of every point in the cells that come within `radius` of
     /// `p`: a superset of the points within `radius`, for a caller that measures (and so
     /// rounds) distances its own way.
@@ -204,6 +231,25 @@ mod tests {
                 assert_eq!(grid.nearest_within(&q, r), brute(&points, &q, r), "{q} {r}");
             }
         }
+    }
+
+    #[test]
+    fn k_nearest_equal_a_brute_force_sort() {
+        let points: Vec<Point3<f64>> = (0..300)
+            .map(|i| {
+                let f = f64::from(i);
+                Point3::new((f * 0.618_034).fract() * 2.0, (f * 0.414_214).fract(), 0.3)
+            })
+            .collect();
+        let grid = Grid::new(&points, 0.05);
+        for q in [Point3::new(0.3, 0.2, 0.3), Point3::new(5.0, -3.0, 1.0), points[7]] {
+            let mut all: Vec<(usize, f64)> =
+                points.iter().enumerate().map(|(i, p)| (i, (p - q).norm_squared())).collect();
+            all.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            all.truncate(10);
+            assert_eq!(grid.nearest_n(&q, 10), all, "{q}");
+        }
+        assert_eq!(grid.nearest_n(&points[0], 1000).len(), points.len());
     }
 
     #[test]

@@ -8,7 +8,6 @@
 
 use std::sync::OnceLock;
 
-use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{
     Matrix3, Matrix4, Matrix6, Point3, Rotation3, SymmetricEigen, Translation3, Vector3, Vector4,
     Vector6,
@@ -53,18 +52,15 @@ struct Index {
 
 impl Index {
     fn new(points: &[Point3<f64>], voxel: f64) -> Self {
-        let mut tree: KdTree<f64, 3> = KdTree::new();
-        for (i, p) in points.iter().enumerate() {
-            tree.add(&[p.x, p.y, p.z], i as u64);
-        }
+        let grid = Grid::new(points, GRID_CELL_VOXELS * voxel);
         let normals = points
             .iter()
             .map(|p| {
-                let near = tree.nearest_n::<SquaredEuclidean>(&[p.x, p.y, p.z], NORMAL_NEIGHBOURS);
-                normal_of(near.iter().filter_map(|n| points.get(n.item as usize)))
+                let near = grid.nearest_n(p, NORMAL_NEIGHBOURS);
+                normal_of(near.iter().filter_map(|&(j, _)| points.get(j)))
             })
             .collect();
-        Self { normals, grid: Grid::new(points, GRID_CELL_VOXELS * voxel) }
+        Self { normals, grid }
     }
 }
 
