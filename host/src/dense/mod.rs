@@ -42,8 +42,10 @@ pub const POINT_CONFIDENCE: f32 = 0.05;
 /// `d = ‖f_a − f_b‖` and μ, σ its mean and deviation over the node pair (so the dustbin score
 /// of 1 sits about half a deviation above the mean).
 pub const DESCRIPTOR_GAIN: f32 = 2.0;
-/// Sinkhorn iterations for point matching (the node-level default is 100).
-pub const POINT_SINKHORN_ITERATIONS: usize = 30;
+/// Sinkhorn iterations for point matching (the node-level default is 100). On the 59 ScanNet
+/// pairs 10, 20 and 30 give bit-identical registrations (the mutual top-3 and the order of the
+/// confidences no longer change); 5 moves four pairs' RMSE by up to 0.3 mm.
+pub const POINT_SINKHORN_ITERATIONS: usize = 10;
 /// Per-voxel cap of the thinned point correspondences.
 pub const PER_VOXEL: usize = 4;
 /// Global cap of the thinned correspondences.

@@ -24,6 +24,9 @@ pub struct Grid {
     starts: Vec<u32>,
     /// `(point index, coordinates)` in cell order.
     items: Vec<(u32, [f64; 3])>,
+    /// Per cell: it or one of its 26 neighbours holds a point (a query within one cell of
+    /// reach in a cell without is answered at once).
+    occupied_near: Vec<bool>,
 }
 
 impl Grid {
@@ -47,7 +50,14 @@ impl Grid {
             cell *= 2.0;
         }
         let dims = count(cell);
-        let mut grid = Self { cell, origin: lo, dims, starts: Vec::new(), items: Vec::new() };
+        let mut grid = Self {
+            cell,
+            origin: lo,
+            dims,
+            starts: Vec::new(),
+            items: Vec::new(),
+            occupied_near: Vec::new(),
+        };
         let cells: Vec<usize> = points.iter().map(|p| grid.flat(grid.key(p))).collect();
         // Counting sort by cell: stable, so each bucket keeps index order.
         let mut starts = vec![0u32; dims.iter().product::<usize>() + 1];
@@ -63,8 +73,21 @@ impl Grid {
             items[next[c] as usize] = (i as u32, [p.x, p.y, p.z]);
             next[c] += 1;
         }
+        let mut occupied_near = vec![false; starts.len() - 1];
+        let clamp = |v: i64, a: usize| v.clamp(0, dims[a] as i64 - 1);
+        for p in points {
+            let k = grid.key(p);
+            for x in clamp(k[0] - 1, 0)..=clamp(k[0] + 1, 0) {
+                for y in clamp(k[1] - 1, 1)..=clamp(k[1] + 1, 1) {
+                    for z in clamp(k[2] - 1, 2)..=clamp(k[2] + 1, 2) {
+                        occupied_near[grid.flat([x, y, z])] = true;
+                    }
+                }
+            }
+        }
         grid.starts = starts;
         grid.items = items;
+        grid.occupied_near = occupied_near;
         grid
     }
 
@@ -145,6 +168,10 @@ impl Grid {
         let q = [p.x, p.y, p.z];
         let key = self.key(p);
         let reach = (max_distance / self.cell).ceil().max(1.0) as i64;
+        let inside = (0..3).all(|a| (0..self.dims[a] as i64).contains(&key[a]));
+        if reach == 1 && inside && !self.occupied_near[self.flat(key)] {
+            return;
+        }
         let mut bound = max_distance * max_distance;
         // Squared gap along axis `a` between `q` and cell row `k`.
         let gap = |a: usize, k: i64| {
