@@ -22,7 +22,8 @@ const NORMAL_RADIUS_VOXELS: f32 = 2.5;
 /// Feature radius as a multiple of the voxel size.
 const FEATURE_RADIUS_VOXELS: f32 = 5.0;
 
-/// A scene cloud with a kd-tree, normals and caches of SPFH and FPFH histograms.
+/// A scene cloud with a kd-tree (nearest point) and a grid (radius searches), normals, and caches
+/// of SPFH, FPFH and spin-image histograms.
 pub struct FeatureCloud {
     /// Points, metres.
     pub points: Vec<Point3<f32>>,

@@ -1,11 +1,13 @@
-//! A uniform grid over a cloud for the one query ICP and verification ask millions of times:
-//! the nearest point within a radius of a few voxels.
+//! A uniform grid over a cloud for the queries ICP, verification and the point descriptors
+//! ask millions of times: the nearest point within a radius of a few voxels, the k nearest
+//! points (normals), and the points within a radius (descriptors).
 //!
 //! Written here rather than taken from kiddo (whose kd-tree answers the unbounded nearest
-//! neighbour, so a query with nothing in reach still descends the tree): with cells as large as
-//! the radius, a query reads at most the 27 cells around it, skips those farther than its best
-//! pair so far, and a query with nothing in reach (most source points when the reference is a
-//! few requested nodes) reads only empty cells. Answers are exact; ties go to the lower index.
+//! neighbour, so a query with nothing in reach still descends the tree; it was most of the
+//! dense registration's time): with cells about as large as the radius, a query reads at most
+//! the 27 cells around it, skips those farther than its best pair so far, and a query with
+//! nothing in reach (most source points when the reference is a few requested nodes) stops at
+//! one flag. Answers are exact; ties go to the lower index.
 
 use nalgebra::Point3;
 

@@ -1,5 +1,5 @@
 //! Geometric verification of candidate poses and point-to-plane ICP (DESIGN §5), on voxelised
-//! clouds with normals from a kd-tree.
+//! clouds with normals and nearest neighbours from a uniform grid ([`super::grid`]).
 //!
 //! Verification scores how well `T` lays the source cloud onto the reference cloud: for each
 //! source voxel point, the nearest reference point within `max_distance`, with the robust
