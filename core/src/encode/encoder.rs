@@ -504,11 +504,12 @@ fn attend<const N: usize, const K: usize, const C: usize>(
         }
         let logits = &mut logits[..count];
         let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let mut total = 0.0;
+        // The exponentials first (a loop that vectorises), then their sum in order: the same
+        // values and the same additions as one fused loop.
         for l in logits.iter_mut() {
             *l = exp(*l - max);
-            total += *l;
         }
+        let total = logits.iter().fold(0.0f32, |t, l| t + l);
         for (w, l) in weights.iter_mut().zip(logits.iter()) {
             *w += l / total;
         }
