@@ -311,15 +311,8 @@ fn run() -> Result<ExitCode> {
             Ok(if report.success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::Bench { pairset, registration, scenes, json } => {
-            let RegistrationArgs {
-                mode,
-                method,
-                weights,
-                point_features,
-                shape_fusion,
-                shape_weight,
-            } = registration;
-            let fusion = shape_fusion.fusion(shape_weight);
+            let fusion = registration.shape_fusion.fusion(registration.shape_weight);
+            let RegistrationArgs { mode, method, weights, point_features, .. } = registration;
             let mut set = sgreg_host::io::PairSet::open(&pairset)
                 .with_context(|| format!("opening pair set {}", pairset.display()))?;
             if !scenes.is_empty() {
@@ -352,15 +345,8 @@ fn run() -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Register { src, reference, gt, registration, minilm, json, viz } => {
-            let RegistrationArgs {
-                mode,
-                method,
-                weights,
-                point_features,
-                shape_fusion,
-                shape_weight,
-            } = registration;
-            let fusion = shape_fusion.fusion(shape_weight);
+            let fusion = registration.shape_fusion.fusion(registration.shape_weight);
+            let RegistrationArgs { mode, method, weights, point_features, .. } = registration;
             let dense = mode == sgreg_host::bench::Mode::Dense;
             anyhow::ensure!(
                 !dense || method == sgreg_host::pipeline::CoarseMethod::Learned,

@@ -21,6 +21,9 @@ use crate::pose::GncResult;
 /// misses for 73 first uses, against 98 with 12 entries).
 pub const REMOTE_NEIGHBOUR_CACHE: usize = 32;
 
+/// f32 values of the score matrix lent as the encoder's triplet buffer.
+const TRIPLET_BUFFER_VALUES: usize = DEFAULT_TRIPLETS_PER_NODE * 3 * crate::encode::QKV;
+
 /// Buffers of a registration of an own graph of up to `N` nodes onto up to `N` received
 /// remote nodes, with up to `M` matches. `N` must be at least 62, so that the `N × N` score
 /// matrix holds the encoder's triplet buffer (20 × 192 values).
@@ -44,7 +47,7 @@ impl<const N: usize, const M: usize> Default for RemoteWorkspace<N, M> {
 impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
     /// The score matrix holds the triplet buffer (checked when the workspace is built).
     const LENDS_TRIPLET_BUFFER: () = assert!(
-        N * N >= DEFAULT_TRIPLETS_PER_NODE * core::mem::size_of::<TripletRow>() / 4,
+        N * N >= TRIPLET_BUFFER_VALUES,
         "RemoteWorkspace needs N >= 62: its score matrix lends the encoder's triplet buffer"
     );
 
@@ -94,9 +97,8 @@ impl<const N: usize, const M: usize> RemoteWorkspace<N, M> {
     /// The int8 features of the prepared own graph.
     pub fn encode_own(&mut self, model: &sgreg_weights::Model<'_>) -> Result<(), CoarseError> {
         let storage = self.buffers.scores.lend_storage();
-        let values = DEFAULT_TRIPLETS_PER_NODE * core::mem::size_of::<TripletRow>() / 4;
         let rows: &mut [TripletRow] = storage
-            .get_mut(..values)
+            .get_mut(..TRIPLET_BUFFER_VALUES)
             .and_then(|lent| bytemuck::try_cast_slice_mut(lent).ok())
             .ok_or(EncodeError::TripletBuffer { rows: 0, needed: DEFAULT_TRIPLETS_PER_NODE })?;
         self.own.encode_with_rows(model, &mut self.encoder, rows)

@@ -455,7 +455,9 @@ fn attend<const N: usize, const K: usize, const C: usize>(
     // the cosine term of each of its triplets, start those triplets' accumulators.
     // Pass 2, second neighbour by second neighbour: its distance term plus its x⁰ terms complete
     // each of its triplets' accumulators, which are then stored as f32 at their channel's
-    // scale (wrapping integer sums until then, so the order does not matter).
+    // scale (wrapping integer sums until then, so the order does not matter). The two loops
+    // share their first lines by hand: a shared closure returning the row cost 0.3 M
+    // instructions on the floor scene (Cortex-M4).
     let geometry = &scratch.geometry;
     for (slot, (node, distance)) in geometry.first.iter().enumerate().take(distinct_j) {
         let x0 = scratch.x0.get(*node).ok_or(EncodeError::TripletsMismatch)?;

@@ -69,12 +69,6 @@ fn dot_lanes<T: Copy + Into<i16>>(weights: &[u8], inputs: &[T]) -> i32 {
     acc
 }
 
-/// `Σ w_i · x_i` over int8 weights (stored as bytes) and int8 inputs.
-#[inline]
-pub fn dot_i8(weights: &[u8], inputs: &[i8]) -> i32 {
-    dot_lanes(weights, inputs)
-}
-
 /// `Σ w_i · x_i` over int8 weights and int16 inputs.
 #[inline]
 pub fn dot_i16(weights: &[u8], inputs: &[i16]) -> i32 {
