@@ -69,15 +69,16 @@ fn every_synthetic_label_is_a_class_of_scannet200_or_nyu40() {
     }
 }
 
+/// corr-bench settings: one pyramid level at `noise_bound` metres, single thread.
+fn one_level(noise_bound: f32) -> sgreg_host::corr_bench::CorrBenchConfig {
+    sgreg_host::corr_bench::CorrBenchConfig { noise_bound, levels: vec![1.0], parallel: false }
+}
+
 #[test]
 fn every_synthetic_correspondence_set_succeeds_with_an_exact_clique() {
     let Some(root) = data() else { return };
     let dir = root.join("corr-sets");
-    let config = sgreg_host::corr_bench::CorrBenchConfig {
-        noise_bound: 0.06,
-        levels: vec![1.0],
-        parallel: false,
-    };
+    let config = one_level(0.06);
     let files: Vec<_> = sgreg_host::corr_bench::list_sets(&dir)
         .unwrap()
         .into_iter()
@@ -89,6 +90,18 @@ fn every_synthetic_correspondence_set_succeeds_with_an_exact_clique() {
         assert!(r.success, "{}: RRE {} RTE {}", r.file, r.rre_deg, r.rte_m);
         assert!(r.exact, "{}: clique not proven maximum", r.file);
     }
+}
+
+/// The real 3DMatch FPFH set (5,678 correspondences, 3.7 % inliers) is solved, and its
+/// compatibility graph's maximum clique is proven within the hybrid's default node limit.
+#[test]
+fn the_real_fpfh_set_succeeds_with_a_proven_maximum_clique() {
+    let Some(root) = data() else { return };
+    let file = root.join("corr-sets/real_3dmatch_redkitchen_fpfh.txt");
+    let config = one_level(0.1);
+    let r = sgreg_host::corr_bench::run_set(&file, &config).unwrap();
+    assert!(r.success, "RRE {} RTE {}", r.rre_deg, r.rte_m);
+    assert!(r.exact, "clique of {} not proven maximum", r.clique_size);
 }
 
 #[test]

@@ -102,6 +102,41 @@ proptest! {
     }
 }
 
+/// Correspondences whose points crowd into a few small blobs, as FPFH matches crowd into
+/// feature-rich regions: every pair inside a blob is compatible, so the graph holds many large
+/// overlapping near-cliques, and spans several bitset words.
+fn blob_graph(n: usize, blobs: usize, seed: u64) -> BitGraph {
+    use nalgebra::Point3;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut point = |centre: [f32; 3], spread: f32| {
+        Point3::new(
+            centre[0] + rng.random_range(-spread..spread),
+            centre[1] + rng.random_range(-spread..spread),
+            centre[2] + rng.random_range(-spread..spread),
+        )
+    };
+    let (mut src, mut reference) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        let b = (i % blobs) as f32;
+        src.push(point([b, 0.5 * b, 0.0], 0.25));
+        reference.push(point([2.0 - b, b, 1.0], 0.25));
+    }
+    compatibility_graph(&src, &reference, 0.2, false)
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 12, rng_seed: RngSeed::Fixed(11), failure_persistence: None, ..Config::default() })]
+
+    #[test]
+    fn the_clique_is_maximum_on_blob_graphs(n in 130usize..230, blobs in 2usize..6, seed in any::<u64>()) {
+        let g = blob_graph(n, blobs, seed);
+        let found = max_clique(&g, &[], u64::MAX);
+        prop_assert!(found.exact);
+        prop_assert!(is_clique(&g, &found.vertices));
+        prop_assert_eq!(found.vertices.len(), bron_kerbosch_clique_size(&g));
+    }
+}
+
 #[test]
 fn a_planted_clique_is_found_in_a_random_graph_and_a_wrong_hint_is_ignored() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);

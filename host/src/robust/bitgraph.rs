@@ -49,11 +49,6 @@ impl BitGraph {
         &self.bits[v * self.words..(v + 1) * self.words]
     }
 
-    /// Mutable neighbour bits of `v` (the caller keeps the graph symmetric).
-    pub(crate) fn row_mut(&mut self, v: usize) -> &mut [u64] {
-        &mut self.bits[v * self.words..(v + 1) * self.words]
-    }
-
     /// All rows, concatenated (row `v` is `words()` words from `v · words()`).
     pub(crate) fn bits_mut(&mut self) -> &mut [u64] {
         &mut self.bits
@@ -74,14 +69,30 @@ impl BitGraph {
         self.bits.len() * 8
     }
 
-    /// The subgraph induced by `vertices`, renumbered `0..vertices.len()` in that order.
+    /// The subgraph induced by `vertices` (distinct), renumbered `0..vertices.len()` in that
+    /// order. Costs one pass over each member's row plus one write per kept edge.
     pub fn induced(&self, vertices: &[usize]) -> Self {
         let mut sub = Self::new(vertices.len());
-        for (i, &a) in vertices.iter().enumerate() {
-            for (j, &b) in vertices.iter().enumerate().skip(i + 1) {
-                if self.has_edge(a, b) {
-                    sub.add_edge(i, j);
-                }
+        let mut mask = vec![0u64; self.words];
+        let mut position = vec![usize::MAX; self.n];
+        for (i, &v) in vertices.iter().enumerate() {
+            if v < self.n {
+                mask[v / 64] |= 1 << (v % 64);
+                position[v] = i;
+            }
+        }
+        let mut kept = vec![0u64; self.words];
+        for (i, &v) in vertices.iter().enumerate() {
+            if v >= self.n {
+                continue;
+            }
+            for ((k, r), m) in kept.iter_mut().zip(self.row(v)).zip(&mask) {
+                *k = r & m;
+            }
+            let row = &mut sub.bits[i * sub.words..(i + 1) * sub.words];
+            for u in ones(&kept) {
+                let j = position[u];
+                row[j / 64] |= 1 << (j % 64);
             }
         }
         sub

@@ -36,9 +36,13 @@ pub struct Clique {
 /// `node_limit` caps the search (use `u64::MAX` for no cap).
 ///
 /// Steps: a greedy lower bound `b` (by degree, and by core number when the degree one is
-/// weak); the `b`-core (a larger clique has every member of degree ≥ `b`); then, as in PMC,
-/// one subproblem per core vertex in greedy order over its neighbours later in that order,
-/// each peeled to its own `b − 1`-core and searched with colouring bounds.
+/// weak); the `b`-core (a larger clique has every member of degree ≥ `b`), renumbered densest
+/// first; then, as in PMC, one subproblem per core vertex over its neighbours before it in
+/// that order, each peeled to its own `b − 1`-core, bounded by a greedy colouring and, when
+/// that does not prune it, renumbered densest first on its own and searched with colouring
+/// bounds. The numbering decides everything on dense real graphs: on the 3DMatch FPFH set
+/// (5,678 vertices, density 0.18) the proof takes about a hundred search nodes with it and
+/// does not finish in 10⁵ without it.
 pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique {
     let degree: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
     let mut order: Vec<usize> = (0..graph.len()).collect();
@@ -48,24 +52,49 @@ pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique 
         best = known.to_vec();
     }
     let mut in_core = k_core(graph, &degree, best.len());
+    // The smallest-last order of the whole graph, when core numbers were needed.
+    let mut peeling = None;
     if in_core.iter().filter(|&&m| m).count() > 2 * best.len() {
         // The bound is weak next to the core it leaves (dense real FPFH graphs): greedy again
         // by core number, which starts from the densest region.
-        let core = core_numbers(graph);
+        let (core, order_by_peeling) = degeneracy(graph);
         order.sort_by_key(|&v| (std::cmp::Reverse(core[v]), std::cmp::Reverse(degree[v]), v));
         let by_core = greedy(graph, &order, &core, CORE_PATIENCE);
         if by_core.len() > best.len() {
             best = by_core;
         }
         in_core = core.iter().map(|&c| c >= best.len()).collect();
+        peeling = Some(order_by_peeling);
     }
     let lower_bound = best.len();
-    order.retain(|&v| in_core[v]);
     let mut search =
-        Search { graph, best_len: lower_bound, found: None, nodes: 0, node_limit, aborted: false };
+        Search { best_len: lower_bound, found: None, nodes: 0, node_limit, aborted: false };
     // Nothing larger than `best` fits in a core of at most best.len() vertices.
-    if order.len() > lower_bound {
-        search.solve_per_vertex(&order);
+    if in_core.iter().filter(|&&m| m).count() > lower_bound {
+        match peeling {
+            // A strong bound (the core is at most twice it, as on synthetic sets): search in
+            // place, in degree order; universal vertices settle near-cliques at once.
+            None => {
+                order.retain(|&v| in_core[v]);
+                search.solve_per_vertex(graph, &order, false);
+            }
+            // A weak bound on a large core: renumber the core densest first (the reverse of
+            // its smallest-last order) so that greedy colouring in index order is tight and
+            // each subproblem's bitsets are prefixes of the rows. The whole graph's peeling
+            // order restricted to the core is a peeling order of the core.
+            Some(peeling) => {
+                let original: Vec<usize> =
+                    peeling.into_iter().rev().filter(|&v| in_core[v]).collect();
+                let ordered = graph.induced(&original);
+                let last_first: Vec<usize> = (0..ordered.len()).rev().collect();
+                search.solve_per_vertex(&ordered, &last_first, true);
+                if let Some(found) = &mut search.found {
+                    for v in found.iter_mut() {
+                        *v = original[*v];
+                    }
+                }
+            }
+        }
     }
     let (exact, nodes) = (!search.aborted, search.nodes);
     let mut vertices = search.found.unwrap_or(best);
@@ -105,18 +134,27 @@ fn k_core(graph: &BitGraph, degree: &[usize], k: usize) -> Vec<bool> {
 /// vertices with ≥ `best − 1` neighbours among them; true when ≥ `best` remain, i.e. when a
 /// clique larger than `best` is still possible.
 fn peel(graph: &BitGraph, candidates: &mut [u64], best: usize) -> bool {
+    let mut members: Vec<usize> = ones(candidates).collect();
     loop {
-        let size = count(candidates);
+        let size = members.len();
         if size < best {
             return false;
         }
-        let snapshot = candidates.to_vec();
-        for u in ones(&snapshot) {
+        // Highest indices (the sparsest, in a densest-first numbering) first: their removal
+        // lowers the counts of the rest within the same pass. Give up as soon as too few remain.
+        let mut removed = 0;
+        for k in (0..members.len()).rev() {
+            let u = members[k];
             if count_and(graph.row(u), candidates) + 1 < best {
                 candidates[u / 64] &= !(1 << (u % 64));
+                members.swap_remove(k);
+                removed += 1;
+                if size - removed < best {
+                    return false;
+                }
             }
         }
-        if count(candidates) == size {
+        if removed == 0 {
             return true;
         }
     }
@@ -124,6 +162,12 @@ fn peel(graph: &BitGraph, candidates: &mut [u64], best: usize) -> bool {
 
 /// Core number of every vertex (Batagelj–Zaversnik peeling with degree buckets).
 pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
+    degeneracy(graph).0
+}
+
+/// Core numbers and the peeling order (smallest-last: each vertex has at most its core number
+/// of neighbours after it in the order).
+fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
     let n = graph.len();
     let mut degree: Vec<usize> = (0..n).map(|v| graph.degree(v)).collect();
     let max_degree = degree.iter().copied().max().unwrap_or(0);
@@ -143,9 +187,16 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
         sorted[position[v]] = v;
         fill[degree[v]] += 1;
     }
+    // Unprocessed vertices: only their degrees still change.
+    let mut alive = vec![u64::MAX; graph.words()];
+    let mut neighbours = vec![0u64; graph.words()];
     for k in 0..n {
         let v = sorted[k];
-        for u in ones(graph.row(v)) {
+        alive[v / 64] &= !(1 << (v % 64));
+        for ((m, r), a) in neighbours.iter_mut().zip(graph.row(v)).zip(&alive) {
+            *m = r & a;
+        }
+        for u in ones(&neighbours) {
             if degree[u] > degree[v] {
                 // Move u to the front of its bucket, then shrink the bucket by one.
                 let du = degree[u];
@@ -161,7 +212,7 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
             }
         }
     }
-    degree
+    (degree, sorted)
 }
 
 /// Greedy cliques from many seeds taken in `order`: each takes, in that order, every vertex
@@ -195,9 +246,25 @@ fn greedy(graph: &BitGraph, order: &[usize], bound: &[usize], patience: usize) -
     best
 }
 
+/// The subgraph induced by `members`, renumbered densest first (the reverse of its own
+/// smallest-last order), with the vertex of `graph` behind each new index.
+fn ordered_subgraph(graph: &BitGraph, members: &[usize]) -> (BitGraph, Vec<usize>) {
+    let (_, peeling) = degeneracy(&graph.induced(members));
+    let order: Vec<usize> = peeling.iter().rev().map(|&i| members[i]).collect();
+    (graph.induced(&order), order)
+}
+
+/// The set `0..n` as bits.
+fn full_set(n: usize) -> Vec<u64> {
+    let mut bits = vec![0u64; n.div_ceil(64)];
+    for v in 0..n {
+        bits[v / 64] |= 1 << (v % 64);
+    }
+    bits
+}
+
 /// Branch-and-bound state.
-struct Search<'a> {
-    graph: &'a BitGraph,
+struct Search {
     /// Size to beat.
     best_len: usize,
     /// The largest clique found so far that beats the lower bound.
@@ -219,11 +286,13 @@ fn count_and(a: &[u64], b: &[u64]) -> usize {
     a.iter().zip(b).map(|(x, y)| (x & y).count_ones() as usize).sum()
 }
 
-impl Search<'_> {
+impl Search {
     /// Searches, for each vertex of `order` in turn, the cliques it forms with the vertices
-    /// after it (so every clique is searched once, from its first member in `order`).
-    fn solve_per_vertex(&mut self, order: &[usize]) {
-        let mut later = vec![0u64; self.graph.words()];
+    /// after it (so every clique is searched once, from its first member in `order`). With
+    /// `renumber`, a subproblem its colouring bound cannot prune is renumbered densest first
+    /// and searched on its own subgraph.
+    fn solve_per_vertex(&mut self, graph: &BitGraph, order: &[usize], renumber: bool) {
+        let mut later = vec![0u64; graph.words()];
         for &v in order {
             later[v / 64] |= 1 << (v % 64);
         }
@@ -233,9 +302,38 @@ impl Search<'_> {
             }
             later[v / 64] &= !(1 << (v % 64));
             let mut candidates: Vec<u64> =
-                later.iter().zip(self.graph.row(v)).map(|(l, r)| l & r).collect();
-            if peel(self.graph, &mut candidates, self.best_len) {
-                self.expand(&mut vec![v], candidates);
+                later.iter().zip(graph.row(v)).map(|(l, r)| l & r).collect();
+            // Shorter bitsets when the later vertices have low indices (densest-first order).
+            while candidates.last() == Some(&0) {
+                candidates.pop();
+            }
+            if !peel(graph, &mut candidates, self.best_len) {
+                continue;
+            }
+            if !renumber {
+                self.expand(graph, &mut vec![v], candidates);
+                continue;
+            }
+            // The colouring bound of the whole subproblem first; only subproblems it cannot
+            // prune get their own densest-first numbering (tighter bounds further down).
+            let (_, colours) = colour(graph, &candidates);
+            if colours.last().is_none_or(|&c| c < self.best_len) {
+                continue;
+            }
+            let members: Vec<usize> = ones(&candidates).collect();
+            let (local, local_order) = ordered_subgraph(graph, &members);
+            // v joins every clique of the subproblem: beat best_len − 1 there.
+            let (best_len, found) = (self.best_len, self.found.take());
+            self.best_len = best_len.saturating_sub(1);
+            self.expand(&local, &mut Vec::new(), full_set(local.len()));
+            match self.found.take() {
+                Some(sub) => {
+                    let mut clique = vec![v];
+                    clique.extend(sub.iter().map(|&i| local_order[i]));
+                    self.best_len = clique.len();
+                    self.found = Some(clique);
+                }
+                None => (self.best_len, self.found) = (best_len, found),
             }
         }
     }
@@ -248,7 +346,7 @@ impl Search<'_> {
     }
 
     /// Extends `clique` with vertices of `candidates` (all adjacent to every clique member).
-    fn expand(&mut self, clique: &mut Vec<usize>, mut candidates: Vec<u64>) {
+    fn expand(&mut self, graph: &BitGraph, clique: &mut Vec<usize>, mut candidates: Vec<u64>) {
         self.nodes += 1;
         if self.nodes > self.node_limit {
             self.aborted = true;
@@ -258,7 +356,7 @@ impl Search<'_> {
         // Absorb candidates adjacent to all other candidates: no branching needed for them.
         let size = count(&candidates);
         let universal: Vec<usize> = ones(&candidates)
-            .filter(|&v| count_and(self.graph.row(v), &candidates) + 1 == size)
+            .filter(|&v| count_and(graph.row(v), &candidates) + 1 == size)
             .collect();
         for &v in &universal {
             clique.push(v);
@@ -269,19 +367,18 @@ impl Search<'_> {
             clique.truncate(depth);
             return;
         }
-        let (order, colours) = self.colour(&candidates);
+        let (order, colours) = colour(graph, &candidates);
         for idx in (0..order.len()).rev() {
             if clique.len() + colours[idx] <= self.best_len {
                 break;
             }
             let v = order[idx];
             clique.push(v);
-            let next: Vec<u64> =
-                candidates.iter().zip(self.graph.row(v)).map(|(c, r)| c & r).collect();
+            let next: Vec<u64> = candidates.iter().zip(graph.row(v)).map(|(c, r)| c & r).collect();
             if count(&next) == 0 {
                 self.record(clique);
             } else {
-                self.expand(clique, next);
+                self.expand(graph, clique, next);
             }
             clique.pop();
             candidates[v / 64] &= !(1 << (v % 64));
@@ -291,26 +388,26 @@ impl Search<'_> {
         }
         clique.truncate(depth);
     }
+}
 
-    /// Greedy sequential colouring of `candidates`: vertices in colour order with their colour
-    /// numbers (1-based, non-decreasing) — an upper bound on any clique among them.
-    fn colour(&self, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
-        let mut uncoloured = candidates.to_vec();
-        let (mut order, mut colours) = (Vec::new(), Vec::new());
-        let mut colour = 0;
-        while count(&uncoloured) > 0 {
-            colour += 1;
-            let mut open = uncoloured.clone();
-            while let Some(v) = first_one(&open) {
-                order.push(v);
-                colours.push(colour);
-                uncoloured[v / 64] &= !(1 << (v % 64));
-                open[v / 64] &= !(1 << (v % 64));
-                for (o, r) in open.iter_mut().zip(self.graph.row(v)) {
-                    *o &= !r;
-                }
+/// Greedy sequential colouring of `candidates`: vertices in colour order with their colour
+/// numbers (1-based, non-decreasing) — an upper bound on any clique among them.
+fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
+    let mut uncoloured = candidates.to_vec();
+    let (mut order, mut colours) = (Vec::new(), Vec::new());
+    let mut colour = 0;
+    while count(&uncoloured) > 0 {
+        colour += 1;
+        let mut open = uncoloured.clone();
+        while let Some(v) = first_one(&open) {
+            order.push(v);
+            colours.push(colour);
+            uncoloured[v / 64] &= !(1 << (v % 64));
+            open[v / 64] &= !(1 << (v % 64));
+            for (o, r) in open.iter_mut().zip(graph.row(v)) {
+                *o &= !r;
             }
         }
-        (order, colours)
     }
+    (order, colours)
 }

@@ -1,5 +1,9 @@
 //! Pairwise compatibility of correspondences: `(p_i, q_i)` and `(p_j, q_j)` are compatible when
 //! a rigid motion could map both, i.e. `| |p_i − p_j| − |q_i − q_j| | < threshold`.
+//!
+//! Only the upper triangle is computed (64 candidates per output word, in a loop the compiler
+//! vectorises); the lower triangle is filled by transposing 64 × 64 bit blocks, which costs a
+//! few hundred word operations per block instead of one write per edge.
 
 use nalgebra::Point3;
 use rayon::prelude::*;
@@ -16,58 +20,152 @@ pub fn compatibility_graph(
 ) -> BitGraph {
     let n = src.len().min(reference.len());
     let mut graph = BitGraph::new(n);
-    let words = graph.words();
-    // Structure of arrays so the inner loop vectorises.
-    let split = |pts: &[Point3<f32>]| -> [Vec<f32>; 3] {
-        [
-            pts.iter().map(|p| p.x).collect(),
-            pts.iter().map(|p| p.y).collect(),
-            pts.iter().map(|p| p.z).collect(),
-        ]
-    };
-    let (ps, qs) = (split(&src[..n]), split(&reference[..n]));
-    let row_bits = |i: usize, row: &mut [u64]| {
-        // Only j > i: the lower triangle is mirrored afterwards. Blocks of 64 candidates fill
-        // one word each; the distance loop over a block vectorises.
-        let (pi, qi) = ([ps[0][i], ps[1][i], ps[2][i]], [qs[0][i], qs[1][i], qs[2][i]]);
-        let mut hit = [false; 64];
-        for (w, word) in row.iter_mut().enumerate().skip((i + 1) / 64) {
-            let lo = (w * 64).max(i + 1);
-            let hi = (w * 64 + 64).min(n);
-            for (h, j) in hit.iter_mut().zip(lo..hi) {
-                let (dx, dy, dz) = (ps[0][j] - pi[0], ps[1][j] - pi[1], ps[2][j] - pi[2]);
-                let (ex, ey, ez) = (qs[0][j] - qi[0], qs[1][j] - qi[1], qs[2][j] - qi[2]);
-                let dp = (dx * dx + dy * dy + dz * dz).sqrt();
-                let dq = (ex * ex + ey * ey + ez * ez).sqrt();
-                *h = (dp - dq).abs() < threshold;
-            }
-            let mut bits = 0u64;
-            for (b, &h) in hit.iter().enumerate().take(hi.saturating_sub(lo)) {
-                bits |= u64::from(h) << ((lo + b) % 64);
-            }
-            *word |= bits;
-        }
-    };
     if n == 0 {
         return graph;
     }
+    let words = graph.words();
+    let points = Soa::new(&src[..n], &reference[..n]);
+    let fill = |(i, row): (usize, &mut [u64])| upper_row(&points, i, threshold, row);
     if parallel {
-        graph.bits_mut().par_chunks_mut(words).enumerate().for_each(|(i, row)| row_bits(i, row));
+        graph.bits_mut().par_chunks_mut(words).enumerate().for_each(fill);
     } else {
-        graph.bits_mut().chunks_mut(words).enumerate().for_each(|(i, row)| row_bits(i, row));
+        graph.bits_mut().chunks_mut(words).enumerate().for_each(fill);
     }
     mirror_upper(&mut graph);
     graph
 }
 
-/// Copies every upper-triangle bit `(i, j), j > i` to `(j, i)`.
+/// Coordinates as structure of arrays, so the distance loop vectorises.
+struct Soa {
+    p: [Vec<f32>; 3],
+    q: [Vec<f32>; 3],
+}
+
+impl Soa {
+    fn new(src: &[Point3<f32>], reference: &[Point3<f32>]) -> Self {
+        let split = |pts: &[Point3<f32>]| -> [Vec<f32>; 3] {
+            [
+                pts.iter().map(|p| p.x).collect(),
+                pts.iter().map(|p| p.y).collect(),
+                pts.iter().map(|p| p.z).collect(),
+            ]
+        };
+        Self { p: split(src), q: split(reference) }
+    }
+}
+
+/// Writes the bits `j > i` of row `i`; words before `i`'s own stay zero.
+fn upper_row(points: &Soa, i: usize, threshold: f32, row: &mut [u64]) {
+    let n = points.p[0].len();
+    let (p, q) = (&points.p, &points.q);
+    let (pi, qi) = ([p[0][i], p[1][i], p[2][i]], [q[0][i], q[1][i], q[2][i]]);
+    let mut gap = [0.0f32; 64];
+    for (w, word) in row.iter_mut().enumerate().skip(i / 64) {
+        let (lo, hi) = (w * 64, (w * 64 + 64).min(n));
+        let (px, py, pz) = (&p[0][lo..hi], &p[1][lo..hi], &p[2][lo..hi]);
+        let (qx, qy, qz) = (&q[0][lo..hi], &q[1][lo..hi], &q[2][lo..hi]);
+        for (k, g) in gap.iter_mut().enumerate().take(hi - lo) {
+            let (dx, dy, dz) = (px[k] - pi[0], py[k] - pi[1], pz[k] - pi[2]);
+            let (ex, ey, ez) = (qx[k] - qi[0], qy[k] - qi[1], qz[k] - qi[2]);
+            let dp = (dx * dx + dy * dy + dz * dz).sqrt();
+            let dq = (ex * ex + ey * ey + ez * ez).sqrt();
+            *g = (dp - dq).abs();
+        }
+        let mut bits = 0u64;
+        for (b, &g) in gap.iter().enumerate().take(hi - lo) {
+            bits |= u64::from(g < threshold) << b;
+        }
+        if w == i / 64 {
+            // Keep only the columns after i.
+            let r = i % 64;
+            bits &= if r == 63 { 0 } else { u64::MAX << (r + 1) };
+        }
+        *word = bits;
+    }
+}
+
+/// Copies every upper-triangle bit `(i, j), j > i` to `(j, i)`, one 64 × 64 block at a time.
 fn mirror_upper(graph: &mut BitGraph) {
-    let n = graph.len();
-    for i in 0..n {
-        let neighbours: Vec<usize> =
-            super::bitgraph::ones(graph.row(i)).filter(|&j| j > i).collect();
-        for j in neighbours {
-            graph.row_mut(j)[i / 64] |= 1 << (i % 64);
+    let (n, words) = (graph.len(), graph.words());
+    let bits = graph.bits_mut();
+    let mut block = [0u64; 64];
+    for bi in 0..words {
+        let rows = (n - bi * 64).min(64);
+        for bj in bi..words {
+            // Block (bi, bj): rows bi·64.., word bj; its transpose lands in rows bj·64.., word bi.
+            block.fill(0);
+            for (r, b) in block.iter_mut().enumerate().take(rows) {
+                *b = bits[(bi * 64 + r) * words + bj];
+            }
+            transpose64(&mut block);
+            let cols = (n - bj * 64).min(64);
+            for (c, &b) in block.iter().enumerate().take(cols) {
+                bits[(bj * 64 + c) * words + bi] |= b;
+            }
+        }
+    }
+}
+
+/// Transposes a 64 × 64 bit matrix in place: bit `c` of `a[r]` becomes bit `r` of `a[c]`.
+/// Recursive block swaps (halves, quarters, … single bits): 6 rounds of 32 word operations.
+fn transpose64(a: &mut [u64; 64]) {
+    let mut j = 32;
+    let mut mask: u64 = 0x0000_0000_FFFF_FFFF;
+    while j != 0 {
+        let mut k = 0;
+        while k < 64 {
+            // Swap the bits of a[k] at positions with bit j set and those of a[k + j] at
+            // positions with bit j clear.
+            let t = ((a[k] >> j) ^ a[k + j]) & mask;
+            a[k + j] ^= t;
+            a[k] ^= t << j;
+            k = (k + j + 1) & !j;
+        }
+        j >>= 1;
+        mask ^= mask << j;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transpose_matches_the_definition() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut a = [0u64; 64];
+        for w in &mut a {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            *w = state;
+        }
+        let mut t = a;
+        transpose64(&mut t);
+        for (r, row) in a.iter().enumerate() {
+            for (c, column) in t.iter().enumerate() {
+                assert_eq!((row >> c) & 1, (column >> r) & 1, "({r}, {c})");
+            }
+        }
+    }
+
+    #[test]
+    fn graph_matches_brute_force_at_every_size_around_word_edges() {
+        for n in [1usize, 2, 63, 64, 65, 127, 128, 130, 200] {
+            let point = |i: usize, s: f32| {
+                let f = i as f32;
+                Point3::new((f * 0.37 * s).sin() * 3.0, (f * 0.91).cos() * 2.0, (f * 0.13).sin())
+            };
+            let src: Vec<_> = (0..n).map(|i| point(i, 1.0)).collect();
+            let reference: Vec<_> = (0..n).map(|i| point(i, 1.1)).collect();
+            let graph = compatibility_graph(&src, &reference, 0.3, false);
+            assert_eq!(graph, compatibility_graph(&src, &reference, 0.3, true));
+            for i in 0..n {
+                for j in 0..n {
+                    let gap =
+                        ((src[i] - src[j]).norm() - (reference[i] - reference[j]).norm()).abs();
+                    let expected = i != j && gap < 0.3;
+                    assert_eq!(graph.has_edge(i, j), expected, "n {n}, edge ({i}, {j})");
+                }
+            }
         }
     }
 }
