@@ -4,31 +4,133 @@
 
 use nalgebra::{Point3, Vector3};
 
+/// Bits per axis of a packed cube key.
+const AXIS_BITS: u32 = 21;
+
+/// Cube coordinates `⌊p / voxel⌋` of every point.
+fn cube_keys(points: &[Point3<f32>], voxel: f64) -> Vec<[i64; 3]> {
+    points
+        .iter()
+        .map(|p| {
+            let p = p.cast::<f64>();
+            [0, 1, 2].map(|a| (p[a] / voxel).floor() as i64)
+        })
+        .collect()
+}
+
+/// The cube keys packed into one integer each, ordered as the keys compare (x, then y, then
+/// z); `None` when the cloud spans more than 2²¹ cubes along an axis.
+fn packed(keys: &[[i64; 3]]) -> Option<Vec<u64>> {
+    let mut lo = [i64::MAX; 3];
+    let mut hi = [i64::MIN; 3];
+    for k in keys {
+        for a in 0..3 {
+            lo[a] = lo[a].min(k[a]);
+            hi[a] = hi[a].max(k[a]);
+        }
+    }
+    let fits = (0..3).all(|a| keys.is_empty() || hi[a].abs_diff(lo[a]) < 1 << AXIS_BITS);
+    fits.then(|| {
+        keys.iter()
+            .map(|k| {
+                let axis = |a: usize| k[a].abs_diff(lo[a]);
+                (axis(0) << (2 * AXIS_BITS)) | (axis(1) << AXIS_BITS) | axis(2)
+            })
+            .collect()
+    })
+}
+
+/// Input indices sorted by key, equal keys in input order, and where each key's run starts
+/// in that order (with the length appended).
+fn runs<K: Ord + Copy>(keys: impl Iterator<Item = K>) -> (Vec<u32>, Vec<usize>) {
+    let mut keyed: Vec<(K, u32)> = keys.zip(0u32..).collect();
+    keyed.sort_unstable();
+    let mut starts: Vec<usize> =
+        (0..keyed.len()).filter(|&i| i == 0 || keyed[i - 1].0 != keyed[i].0).collect();
+    starts.push(keyed.len());
+    (keyed.iter().map(|&(_, i)| i).collect(), starts)
+}
+
+/// [`runs`] of the points' cubes: cubes in key order, each cube's points in input order. A
+/// packed key sorts the same way at a third of the cost.
+fn by_cube(points: &[Point3<f32>], voxel: f64) -> (Vec<u32>, Vec<usize>) {
+    let keys = cube_keys(points, voxel);
+    match packed(&keys) {
+        Some(codes) => runs(codes.into_iter()),
+        None => runs(keys.into_iter()),
+    }
+}
+
 /// Centroids of the occupied `voxel`-sized cubes, metres, in f64.
 pub fn voxel_centroids(points: &[Point3<f32>], voxel: f64) -> Vec<Point3<f64>> {
-    // Sorting (key, input index) pairs groups each cube's points in input order: the sums, and
-    // so the centroids, are bit for bit those of a BTreeMap keyed by cube, at a fraction of the
-    // cost (no per-key node allocation).
-    let mut keyed: Vec<([i64; 3], u32)> = points
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let p = p.cast::<f64>();
-            ([0, 1, 2].map(|a| (p[a] / voxel).floor() as i64), i as u32)
+    // Each cube's points summed in input order: the centroids are bit for bit those of a
+    // BTreeMap keyed by cube, at a fraction of the cost (no per-key node allocation).
+    let (order, starts) = by_cube(points, voxel);
+    starts
+        .windows(2)
+        .map(|run| {
+            let cube = &order[run[0]..run[1]];
+            let sum = cube
+                .iter()
+                .fold(Vector3::zeros(), |s, &i| s + points[i as usize].cast::<f64>().coords);
+            Point3::from(sum / cube.len() as f64)
         })
-        .collect();
-    keyed.sort_unstable();
-    let mut centroids = Vec::new();
-    for cube in keyed.chunk_by(|a, b| a.0 == b.0) {
-        let sum = cube
-            .iter()
-            .fold(Vector3::zeros(), |s, &(_, i)| s + points[i as usize].cast::<f64>().coords);
-        centroids.push(Point3::from(sum / cube.len() as f64));
+        .collect()
+}
+
+/// Number of occupied `voxel`-sized cubes (the length of [`voxel_centroids`]).
+pub fn voxel_count(points: &[Point3<f32>], voxel: f64) -> usize {
+    let keys = cube_keys(points, voxel);
+    match packed(&keys) {
+        Some(mut codes) => {
+            codes.sort_unstable();
+            codes.dedup();
+            codes.len()
+        }
+        None => by_cube(points, voxel).1.len() - 1,
     }
-    centroids
 }
 
 /// [`voxel_centroids`] as f32 points.
 pub fn voxel_downsample(points: &[Point3<f32>], voxel: f32) -> Vec<Point3<f32>> {
     voxel_centroids(points, f64::from(voxel)).iter().map(|p| p.cast::<f32>()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+
+    /// The reference: a BTreeMap keyed by cube, points summed in input order.
+    fn by_map(points: &[Point3<f32>], voxel: f64) -> Vec<Point3<f64>> {
+        let mut cubes: BTreeMap<[i64; 3], (Vector3<f64>, usize)> = BTreeMap::new();
+        for p in points {
+            let p = p.cast::<f64>();
+            let cube = cubes.entry([0, 1, 2].map(|a| (p[a] / voxel).floor() as i64)).or_default();
+            *cube = (cube.0 + p.coords, cube.1 + 1);
+        }
+        cubes.values().map(|(s, n)| Point3::from(s / *n as f64)).collect()
+    }
+
+    #[test]
+    fn centroids_equal_a_map_keyed_by_cube() {
+        let points: Vec<Point3<f32>> = (0..2000)
+            .map(|i| {
+                let f = i as f32;
+                Point3::new(
+                    (f * 0.618).fract() * 3.0 - 1.0,
+                    (f * 0.414).fract(),
+                    -(f * 0.73).fract(),
+                )
+            })
+            .collect();
+        for voxel in [0.05, 0.2, 1e-9] {
+            let expected = by_map(&points, voxel);
+            assert_eq!(voxel_centroids(&points, voxel), expected, "{voxel}");
+            assert_eq!(voxel_count(&points, voxel), expected.len(), "{voxel}");
+        }
+        assert!(voxel_centroids(&[], 0.05).is_empty());
+        assert_eq!(voxel_count(&[], 0.05), 0);
+    }
 }

@@ -6,7 +6,6 @@
 //! Rust point-cloud crates stop at normals), and this one needs on-demand evaluation for the
 //! few hundred points of the matched nodes only.
 
-use kiddo::{KdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
 
 use super::spin::SPIN_DIM;
@@ -22,7 +21,7 @@ const NORMAL_RADIUS_VOXELS: f32 = 2.5;
 /// Feature radius as a multiple of the voxel size.
 const FEATURE_RADIUS_VOXELS: f32 = 5.0;
 
-/// A scene cloud with a kd-tree (nearest point) and a grid (radius searches), normals, and caches
+/// A scene cloud with a grid (nearest point, radius searches), normals, and caches
 /// of SPFH, FPFH and spin-image histograms.
 pub struct FeatureCloud {
     /// Points, metres.
@@ -31,9 +30,8 @@ pub struct FeatureCloud {
     normals: Vec<Option<Vector3<f32>>>,
     centroid: Vector3<f32>,
     normal_radius: f32,
-    /// Nearest point of a node sample.
-    tree: KdTree<f32, 3>,
-    /// Radius searches (normals, features); cells of the normal radius.
+    /// Nearest point and radius searches (normals, features); cells of the feature radius
+    /// (a feature query reads 27 cells; half-size cells made it 125 and no faster).
     grid: Grid,
     feature_radius: f32,
     /// SPFH of each point, computed when first needed.
@@ -44,22 +42,30 @@ pub struct FeatureCloud {
     pub(super) spin: Vec<Option<[f32; SPIN_DIM]>>,
 }
 
-/// Points of `points` within `radius` of `p`, `(index, distance)` by index. Distances are
-/// measured in f32 as kiddo's `SquaredEuclidean` does (`0 + dx² + dy² + dz²`, kept when
-/// `≤ radius²`); the grid only proposes candidates (its cells reach a little farther).
-fn near(grid: &Grid, points: &[Point3<f32>], p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
+/// Points of the grid's cloud within `radius` of `p`, `(index, squared distance)` in the grid's visiting
+/// order (deterministic). Distances are measured in f32 as kiddo's `SquaredEuclidean` does
+/// (`0 + dx² + dy² + dz²`, kept when `≤ radius²`); the grid only proposes candidates (its
+/// cells reach a little farther).
+fn near_squared(grid: &Grid, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
     let mut found: Vec<(usize, f32)> = Vec::new();
     let reach = f64::from(radius) * (1.0 + 1e-4);
-    grid.visit_near(&p.cast::<f64>(), reach, |j| {
-        let q = points[j];
+    grid.visit_near(&p.cast::<f64>(), reach, |j, q| {
+        // The grid's f64 copy of an f32 point converts back exactly.
+        let q = Point3::new(q[0] as f32, q[1] as f32, q[2] as f32);
         let d2 =
             0.0 + (p.x - q.x) * (p.x - q.x) + (p.y - q.y) * (p.y - q.y) + (p.z - q.z) * (p.z - q.z);
         if d2 <= radius * radius {
-            found.push((j, d2.sqrt()));
+            found.push((j, d2));
         }
     });
-    // Deterministic order, whatever the cells' order.
+    found
+}
+
+/// [`near_squared`] as `(index, distance)` by index.
+fn near(grid: &Grid, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
+    let mut found = near_squared(grid, p, radius);
     found.sort_unstable_by_key(|&(i, _)| i);
+    found.iter_mut().for_each(|n| n.1 = n.1.sqrt());
     found
 }
 
@@ -67,15 +73,11 @@ impl FeatureCloud {
     /// Indexes `points` (already voxelised at `voxel`); normals are oriented towards the
     /// cloud's centroid (inside the room for indoor scans).
     pub fn new(points: Vec<Point3<f32>>, voxel: f32) -> Self {
-        let mut tree: KdTree<f32, 3> = KdTree::new();
-        for (i, p) in points.iter().enumerate() {
-            tree.add(&[p.x, p.y, p.z], i as u64);
-        }
         let centroid =
             points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
         let normal_radius = NORMAL_RADIUS_VOXELS * voxel;
         let as_f64: Vec<Point3<f64>> = points.iter().map(|p| p.cast::<f64>()).collect();
-        let grid = Grid::new(&as_f64, f64::from(normal_radius));
+        let grid = Grid::new(&as_f64, f64::from(FEATURE_RADIUS_VOXELS * voxel));
         Self {
             normals: vec![None; points.len()],
             spfh: vec![None; points.len()],
@@ -84,7 +86,6 @@ impl FeatureCloud {
             points,
             centroid,
             normal_radius,
-            tree,
             grid,
             feature_radius: FEATURE_RADIUS_VOXELS * voxel,
         }
@@ -95,11 +96,24 @@ impl FeatureCloud {
         if let Some(n) = self.normals[i] {
             return n;
         }
+        let near = near_squared(&self.grid, &self.points[i], self.normal_radius);
+        self.normal_among(i, &near)
+    }
+
+    /// [`Self::normal`] from `near`, `(index, squared distance)` of at least every point
+    /// within the normal radius of point `i` (in any order).
+    pub(super) fn normal_among(&mut self, i: usize, near: &[(usize, f32)]) -> Vector3<f32> {
+        if let Some(n) = self.normals[i] {
+            return n;
+        }
         let p = self.points[i];
-        let neighbours = near(&self.grid, &self.points, &p, self.normal_radius);
-        let near: Vec<Point3<f64>> =
-            neighbours.iter().map(|&(j, _)| self.points[j].cast::<f64>()).collect();
-        let mut n = normal_of(near.iter()).cast::<f32>();
+        let r2 = self.normal_radius * self.normal_radius;
+        let mut within: Vec<usize> = near.iter().filter(|n| n.1 <= r2).map(|n| n.0).collect();
+        // Summed by index, whatever order the search visited.
+        within.sort_unstable();
+        let within: Vec<Point3<f64>> =
+            within.iter().map(|&j| self.points[j].cast::<f64>()).collect();
+        let mut n = normal_of(within.iter()).cast::<f32>();
         if n.dot(&(self.centroid - p.coords)) < 0.0 {
             n = -n;
         }
@@ -107,9 +121,10 @@ impl FeatureCloud {
         n
     }
 
-    /// Points within the feature radius of point `i`, `(index, distance)` by index.
+    /// Points within the feature radius of point `i`, `(index, squared distance)`, in the
+    /// search's (deterministic) order.
     pub(super) fn feature_neighbours(&self, i: usize) -> Vec<(usize, f32)> {
-        near(&self.grid, &self.points, &self.points[i], self.feature_radius)
+        near_squared(&self.grid, &self.points[i], self.feature_radius)
     }
 
     /// The feature radius, metres.
@@ -117,9 +132,15 @@ impl FeatureCloud {
         self.feature_radius
     }
 
-    /// Index of the cloud point nearest to `p`.
+    /// Index of the cloud point nearest to `p` (ties: the lower index; 0 for an empty cloud).
     pub fn nearest(&self, p: &Point3<f32>) -> usize {
-        self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]).item as usize
+        let p = p.cast::<f64>();
+        // A node sample lies within a cell of its cloud point: the bounded search answers, the
+        // unbounded one covers any other query.
+        self.grid
+            .nearest_within(&p, f64::from(self.feature_radius))
+            .or_else(|| self.grid.nearest_n(&p, 1).first().copied())
+            .map_or(0, |(i, _)| i)
     }
 
     /// SPFH of point `i`; `neighbours` are its points within the feature radius when the
@@ -134,7 +155,7 @@ impl FeatureCloud {
         let neighbours = match neighbours {
             Some(given) => given,
             None => {
-                searched = near(&self.grid, &self.points, &p, self.feature_radius);
+                searched = near(&self.grid, &p, self.feature_radius);
                 &searched
             }
         };
@@ -179,7 +200,7 @@ impl FeatureCloud {
             return f;
         }
         let p = self.points[i];
-        let neighbours = near(&self.grid, &self.points, &p, self.feature_radius);
+        let neighbours = near(&self.grid, &p, self.feature_radius);
         let mut out = self.spfh(i, Some(&neighbours));
         let mut weight_sum = 0.0;
         let mut acc = [0f32; FPFH_DIM];

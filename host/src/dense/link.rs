@@ -9,9 +9,10 @@ use anyhow::{Context, Result, ensure};
 use nalgebra::Point3;
 use sgreg_core::message::profile::UDP;
 
+use super::nodes::points_of_nodes;
 use crate::dense_message::{DENSE_VOXEL_M, DenseMessage, DenseReceiver, NodePoints};
 use crate::scene::Scene;
-use crate::voxel::voxel_downsample;
+use crate::voxel::{voxel_count, voxel_downsample};
 
 /// Agent id of the reference side in the simulated exchange.
 const REFERENCE_AGENT: u8 = 2;
@@ -53,10 +54,19 @@ pub fn request_points(
     let mut ids = requested.to_vec();
     ids.sort_unstable();
     ids.dedup();
+    let mut by_node = points_of_nodes(reference, &ids);
+    // As `Scene::dense_points` builds them, from one pass over the cloud.
     let nodes: Vec<NodePoints> = ids
         .iter()
         .filter_map(|&id| reference.nodes.iter().find(|n| n.id == id))
-        .map(|n| reference.dense_points(n.id, n.center))
+        .map(|n| {
+            let points = by_node.remove(&n.id).unwrap_or_default();
+            NodePoints {
+                id: n.id,
+                center: n.center,
+                points: voxel_downsample(&points, DENSE_VOXEL_M),
+            }
+        })
         .collect();
     let request = 1;
     let message = DenseMessage::encode(REFERENCE_AGENT, request, &nodes, UDP.mtu)
@@ -66,7 +76,7 @@ pub fn request_points(
         receiver.apply(chunk).with_context(|| format!("{}: dense chunk", reference.name))?;
     }
     ensure!(receiver.is_complete(), "{}: dense message incomplete", reference.name);
-    let whole = voxel_downsample(&reference.points, DENSE_VOXEL_M).len();
+    let whole = voxel_count(&reference.points, f64::from(DENSE_VOXEL_M));
     let bytes = LinkBytes {
         coarse: coarse_bytes,
         dense: message.bytes(),

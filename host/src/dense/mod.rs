@@ -6,13 +6,15 @@
 
 pub mod fpfh;
 pub mod link;
+pub mod nodes;
+mod point_match;
+mod refine;
 pub mod spin;
 
 use std::time::Instant;
 
 use anyhow::Result;
 use nalgebra::Point3;
-use sgreg_core::matching::{Match, ScoreMatrix, SinkhornConfig, mutual_top_k, sinkhorn_assignment};
 use sgreg_core::pose::{Model, Transform};
 
 use crate::dense_message::DENSE_VOXEL_M;
@@ -22,14 +24,15 @@ use crate::metrics::to_f64;
 use crate::pipeline::{Registration, Workspace, ms, register_learned_with};
 use crate::robust::thinning::{NMS_RADIUS_M, VOXEL_M, nms, voxel_top_k};
 use crate::robust::verify::{
-    Cloud, ICP_MAX_DISTANCE_M, ICP_VOXEL_M, VERIFY_VOXEL_M, icp, verification_score,
+    Cloud, ICP_MAX_DISTANCE_M, ICP_VOXEL_M, VERIFY_VOXEL_M, verification_score_sampled,
 };
 use crate::robust::{HybridConfig, solve, solve_verified};
 use crate::scene::Scene;
 use crate::shape::fusion::ShapeFusion;
-use crate::voxel::voxel_downsample;
 use fpfh::FeatureCloud;
 use link::{LinkBytes, request_points};
+use point_match::{PointScores, match_points, node_samples};
+use refine::Refiner;
 use sgreg_core::message::profile::ESP_NOW_V1;
 
 /// Points sampled per node (published K_p).
@@ -44,8 +47,9 @@ pub const POINT_CONFIDENCE: f32 = 0.05;
 pub const DESCRIPTOR_GAIN: f32 = 2.0;
 /// Sinkhorn iterations for point matching (the node-level default is 100). On the 59 ScanNet
 /// pairs 10, 20 and 30 give bit-identical registrations (the mutual top-3 and the order of the
-/// confidences no longer change); 5 moves four pairs' RMSE by up to 0.3 mm.
-pub const POINT_SINKHORN_ITERATIONS: usize = 10;
+/// confidences no longer change); 5 and 3 move a few pairs' RMSE by under 0.5 mm and leave
+/// RR, FAR, IR and PIR as they are, at a third of 10's Sinkhorn time.
+pub const POINT_SINKHORN_ITERATIONS: usize = 3;
 /// Per-voxel cap of the thinned point correspondences.
 pub const PER_VOXEL: usize = 4;
 /// Global cap of the thinned correspondences.
@@ -54,6 +58,11 @@ pub const MAX_CORRESPONDENCES: usize = 1500;
 pub const DENSE_NOISE_BOUND_M: f32 = 0.1;
 /// Largest pair distance of the fine ICP, metres.
 pub const FINE_ICP_MAX_DISTANCE_M: f64 = 0.15;
+/// Source points the fine verification of a candidate pose reads at most (a fixed stride
+/// through the 5 cm cloud of 10–20 k points; all of them were a quarter of the solve time).
+pub const FINE_VERIFY_POINTS: usize = 1500;
+/// Source points (20 cm cloud) the rough verification ranking the node-pair poses reads at most.
+pub const ROUGH_VERIFY_POINTS: usize = 1000;
 /// A node pair proposes its own pose when it has at least this many point matches.
 pub const MIN_LOCAL_MATCHES: usize = 8;
 /// Node-pair poses that join the global and the coarse pose, best rough verification first.
@@ -64,8 +73,6 @@ pub const NODE_CANDIDATES: usize = 2;
 pub const MIN_SUPPORT_SHARE: f64 = 0.5;
 /// Accept a dense estimate with at least this many inlier correspondences.
 pub const DENSE_ACCEPT_MIN_INLIERS: usize = 30;
-
-type PointScores = ScoreMatrix<{ POINTS_PER_NODE + 1 }, { POINTS_PER_NODE + 1 }>;
 
 /// What a dense registration produced.
 pub struct DenseRegistration {
@@ -117,62 +124,6 @@ impl PointFeature {
     }
 }
 
-/// Up to [`POINTS_PER_NODE`] cloud indices of one node's `points`: voxelised, then an even
-/// stride through them, each mapped to the nearest cloud point (duplicates dropped).
-fn node_samples(points: &[Point3<f32>], cloud: &FeatureCloud) -> Vec<usize> {
-    let voxels = voxel_downsample(points, DENSE_VOXEL_M);
-    let stride = voxels.len().div_ceil(POINTS_PER_NODE).max(1);
-    let mut idx: Vec<usize> = voxels.iter().step_by(stride).map(|p| cloud.nearest(p)).collect();
-    idx.sort_unstable();
-    idx.dedup();
-    idx.truncate(POINTS_PER_NODE);
-    idx
-}
-
-fn distance(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt()
-}
-
-/// Point matches of one node pair: `(src cloud index, ref cloud index, confidence)`.
-fn match_points(
-    clouds: &mut [FeatureCloud; 2],
-    src: &[usize],
-    reference: &[usize],
-    scores: &mut PointScores,
-    feature: PointFeature,
-) -> Vec<(usize, usize, f32)> {
-    if src.is_empty() || reference.is_empty() {
-        return Vec::new();
-    }
-    let fs: Vec<_> = src.iter().map(|&i| feature.describe(&mut clouds[0], i)).collect();
-    let fr: Vec<_> = reference.iter().map(|&i| feature.describe(&mut clouds[1], i)).collect();
-    if scores.resize(src.len(), reference.len()).is_err() {
-        return Vec::new();
-    }
-    let d: Vec<f32> = fs.iter().flat_map(|a| fr.iter().map(|b| distance(a, b))).collect();
-    let mean = d.iter().sum::<f32>() / d.len() as f32;
-    let sd = (d.iter().map(|x| (x - mean) * (x - mean)).sum::<f32>() / d.len() as f32).sqrt();
-    let sd = sd.max(1e-3);
-    let cols = reference.len();
-    scores.fill_with(|r, c| DESCRIPTOR_GAIN * (mean - d[r * cols + c]) / sd);
-    let config =
-        SinkhornConfig { iterations: POINT_SINKHORN_ITERATIONS, ..SinkhornConfig::default() };
-    if sinkhorn_assignment(scores, &config).is_err() {
-        return Vec::new();
-    }
-    let found: Result<heapless::Vec<Match, { 3 * POINTS_PER_NODE }>, _> =
-        mutual_top_k(scores, POINT_TOP_K, POINT_CONFIDENCE);
-    found
-        .map(|m| {
-            m.iter()
-                .map(|m| {
-                    (src[usize::from(m.src)], reference[usize::from(m.reference)], m.confidence)
-                })
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
 /// Registers `src` onto `reference`: coarse with the default shape fusion, then dense with the
 /// default point descriptor.
 pub fn register_dense(
@@ -216,13 +167,14 @@ pub fn register_dense_with(
         FeatureCloud::new(c.points.iter().map(|p| p.cast::<f32>()).collect(), DENSE_VOXEL_M)
     });
     let mut scores = Box::new(PointScores::new());
+    let src_ids: Vec<u16> = coarse.matches.iter().map(|m| m.src_id).collect();
+    let own = nodes::points_of_nodes(src, &src_ids);
     let (mut ps, mut qs, mut conf) = (Vec::new(), Vec::new(), Vec::new());
     // Where each node pair's point matches start in `ps` / `qs`.
     let mut groups = Vec::with_capacity(coarse.matches.len() + 1);
     for m in &coarse.matches {
         groups.push(ps.len());
-        let own: Vec<Point3<f32>> = src.points_of(m.src_id).copied().collect();
-        let a = node_samples(&own, &clouds[0]);
+        let a = node_samples(&own[&m.src_id], &clouds[0]);
         let b = received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]));
         for (i, j, c) in match_points(&mut clouds, &a, &b, &mut scores, feature) {
             ps.push(clouds[0].points[i]);
@@ -240,7 +192,9 @@ pub fn register_dense_with(
 
     let t_solve = Instant::now();
     let (a, b): (Vec<_>, Vec<_>) = correspondences.iter().copied().unzip();
-    let verify = [local, &remote].map(|points| Cloud::new(points, VERIFY_VOXEL_M));
+    // The coarser clouds from the 5 cm ones (centroids of centroids; a third of the raw
+    // points to sort).
+    let verify = clouds.each_ref().map(|c| Cloud::new(&c.points, VERIFY_VOXEL_M));
     let config = HybridConfig {
         noise_bound: DENSE_NOISE_BOUND_M,
         model: Model::FourDof,
@@ -248,11 +202,7 @@ pub fn register_dense_with(
         ..HybridConfig::default()
     };
     let solved = solve_verified(&a, &b, &config, Some((&verify[0], &verify[1]))).ok();
-    let coarse_icp = [local, &remote].map(|points| Cloud::new(points, ICP_VOXEL_M));
-    let refine = |t: &Transform| {
-        let t = icp(&coarse_icp[0], &coarse_icp[1], t, Model::FourDof, ICP_MAX_DISTANCE_M, 30);
-        icp(&fine[0], &fine[1], &t, Model::FourDof, FINE_ICP_MAX_DISTANCE_M, 30)
-    };
+    let coarse_icp = clouds.each_ref().map(|c| Cloud::new(&c.points, ICP_VOXEL_M));
     let dense_pose = solved.as_ref().map(|s| s.transform);
     // Candidates: the global solve's pose, the coarse pose, and the best few (by verification on
     // the coarse ICP clouds) of one pose per node pair from its own point matches, which a wrong
@@ -265,7 +215,8 @@ pub fn register_dense_with(
         .filter_map(|w| solve(&ps[w[0]..w[1]], &qs[w[0]..w[1]], &config).ok().map(|s| s.transform));
     let [src_icp, ref_icp] = &coarse_icp;
     let rough = |t: &Transform| {
-        verification_score(src_icp, ref_icp, &to_f64(t), ICP_MAX_DISTANCE_M, ICP_VOXEL_M)
+        let (reach, voxel) = (ICP_MAX_DISTANCE_M, ICP_VOXEL_M);
+        verification_score_sampled(src_icp, ref_icp, &to_f64(t), reach, voxel, ROUGH_VERIFY_POINTS)
     };
     let mut ranked: Vec<(f64, Transform)> = per_node.map(|t| (rough(&t), t)).collect();
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -288,17 +239,15 @@ pub fn register_dense_with(
     }
     let score = |t: &Transform| {
         let (voxel, reach) = (f64::from(DENSE_VOXEL_M), FINE_ICP_MAX_DISTANCE_M);
-        verification_score(&fine[0], &fine[1], &to_f64(t), reach, voxel)
+        verification_score_sampled(&fine[0], &fine[1], &to_f64(t), reach, voxel, FINE_VERIFY_POINTS)
     };
     let inlier_flags = |t: &Transform| -> Vec<bool> {
         a.iter().zip(&b).map(|(p, q)| (q - t * p).norm() < DENSE_NOISE_BOUND_M).collect()
     };
     let support = |t: &Transform| inlier_flags(t).iter().filter(|&&i| i).count();
-    let scored: Vec<(f64, usize, Transform)> = shortlist
-        .into_iter()
-        .flat_map(|t| [t, refine(&t)])
-        .map(|t| (score(&t), support(&t), t))
-        .collect();
+    let refiner = Refiner { coarse: &coarse_icp, fine: &fine };
+    let scored: Vec<(f64, usize, Transform)> =
+        refiner.candidates(&shortlist).into_iter().map(|t| (score(&t), support(&t), t)).collect();
     // A pose the correspondences hardly support is not trusted on verification alone.
     let most = scored.iter().map(|c| c.1).max().unwrap_or(0);
     let pose = scored

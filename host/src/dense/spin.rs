@@ -21,14 +21,18 @@ impl FeatureCloud {
         if let Some(image) = self.spin[i] {
             return image;
         }
-        let (p, n) = (self.points[i], self.normal(i));
+        let neighbours = self.feature_neighbours(i);
+        // The normal radius is inside the feature radius: one search serves both.
+        let (p, n) = (self.points[i], self.normal_among(i, &neighbours));
         let radius = self.feature_radius();
         let mut image = [0f32; SPIN_DIM];
         let mut count = 0usize;
-        for (j, d) in self.feature_neighbours(i) {
+        // Whole-count bins: the histogram does not depend on the neighbours' order.
+        for (j, d2) in neighbours {
             if j == i {
                 continue;
             }
+            let d = d2.sqrt();
             let offset = self.points[j] - p;
             let beta = n.dot(&offset);
             let alpha = (d * d - beta * beta).max(0.0).sqrt();

@@ -141,20 +141,32 @@ impl Grid {
                 bound
             });
             if found.len() >= k || radius > 2.0 * span {
-                found.sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+                let order =
+                    |a: &(usize, f64), b: &(usize, f64)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
+                // A total order: the k smallest are the same whichever way they are found.
+                if found.len() > k && k > 0 {
+                    found.select_nth_unstable_by(k - 1, order);
+                }
                 found.truncate(k);
+                found.sort_unstable_by(order);
                 return found;
             }
             radius *= 2.0;
         }
     }
 
-    /// Calls `visit` with the index of every point in the cells that come within `radius` of
-    /// `p`: a superset of the points within `radius`, for a caller that measures (and so
-    /// rounds) distances its own way.
-    pub fn visit_near(&self, p: &Point3<f64>, radius: f64, mut visit: impl FnMut(usize)) {
-        self.scan(p, radius, |i, _, bound| {
-            visit(i as usize);
+    /// Calls `visit` with the index and coordinates of every point in the cells that come
+    /// within `radius` of `p`: a superset of the points within `radius`, for a caller that
+    /// measures (and so rounds) distances its own way. The coordinates are read from the
+    /// cell's own contiguous copy (no lookup in the caller's cloud).
+    pub fn visit_near(
+        &self,
+        p: &Point3<f64>,
+        radius: f64,
+        mut visit: impl FnMut(usize, &[f64; 3]),
+    ) {
+        self.scan(p, radius, |i, r, bound| {
+            visit(i as usize, r);
             bound
         });
     }
@@ -292,7 +304,7 @@ mod tests {
         let grid = Grid::new(&points, 0.1);
         let q = Point3::new(0.5, 0.5, 0.5);
         let mut seen = Vec::new();
-        grid.visit_near(&q, 0.25, |i| seen.push(i));
+        grid.visit_near(&q, 0.25, |i, _| seen.push(i));
         let within = (0..points.len()).filter(|&i| (points[i] - q).norm() <= 0.25);
         assert!(within.clone().count() > 10);
         assert!(within.into_iter().all(|i| seen.contains(&i)));

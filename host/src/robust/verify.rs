@@ -31,9 +31,10 @@ const NORMAL_NEIGHBOURS: usize = 10;
 /// query reads the 27 cells around it.
 const GRID_CELL_VOXELS: f64 = 3.0;
 
-/// A voxel-downsampled cloud (centroid per voxel) and, built on the first query, its normals
-/// and search index: a cloud only ever moved onto another (the source side of ICP and
-/// verification) never pays for them.
+/// A voxel-downsampled cloud (centroid per voxel) and, built on the first query, its search
+/// index; a point's normal is estimated when a query first pairs with it. A cloud only ever
+/// moved onto another (the source side of ICP and verification) never pays for either, and a
+/// reference pays only for the points the source reaches.
 pub struct Cloud {
     /// Voxel centroids, metres.
     pub points: Vec<Point3<f64>>,
@@ -44,24 +45,10 @@ pub struct Cloud {
 
 /// What queries against a [`Cloud`] need.
 struct Index {
-    /// Unit normal per point (PCA of its neighbours; +z when undetermined).
-    normals: Vec<Vector3<f64>>,
+    /// Unit normal per point (PCA of its neighbours; +z when undetermined), when first asked.
+    normals: Vec<OnceLock<Vector3<f64>>>,
     /// Nearest neighbours within a radius (ICP, verification).
     grid: Grid,
-}
-
-impl Index {
-    fn new(points: &[Point3<f64>], voxel: f64) -> Self {
-        let grid = Grid::new(points, GRID_CELL_VOXELS * voxel);
-        let normals = points
-            .iter()
-            .map(|p| {
-                let near = grid.nearest_n(p, NORMAL_NEIGHBOURS);
-                normal_of(near.iter().filter_map(|&(j, _)| points.get(j)))
-            })
-            .collect();
-        Self { normals, grid }
-    }
 }
 
 impl Cloud {
@@ -73,12 +60,19 @@ impl Cloud {
     }
 
     fn index(&self) -> &Index {
-        self.index.get_or_init(|| Index::new(&self.points, self.voxel))
+        self.index.get_or_init(|| Index {
+            normals: (0..self.points.len()).map(|_| OnceLock::new()).collect(),
+            grid: Grid::new(&self.points, GRID_CELL_VOXELS * self.voxel),
+        })
     }
 
-    /// Unit normal per point (PCA of its 10 nearest neighbours; +z when undetermined).
-    pub fn normals(&self) -> &[Vector3<f64>] {
-        &self.index().normals
+    /// Unit normal of point `i` (PCA of its 10 nearest neighbours; +z when undetermined).
+    pub fn normal(&self, i: usize) -> Vector3<f64> {
+        let index = self.index();
+        *index.normals[i].get_or_init(|| {
+            let near = index.grid.nearest_n(&self.points[i], NORMAL_NEIGHBOURS);
+            normal_of(near.iter().filter_map(|&(j, _)| self.points.get(j)))
+        })
     }
 
     /// Index and squared distance of the point nearest to `p`, when it is within
@@ -121,29 +115,44 @@ pub fn verification_score(
     max_distance: f64,
     voxel: f64,
 ) -> f64 {
+    verification_score_sampled(src, reference, t, max_distance, voxel, usize::MAX)
+}
+
+/// [`verification_score`] over at most `max_points` source points, taken with a fixed stride
+/// (every k-th point, deterministic).
+pub fn verification_score_sampled(
+    src: &Cloud,
+    reference: &Cloud,
+    t: &Transform64,
+    max_distance: f64,
+    voxel: f64,
+    max_points: usize,
+) -> f64 {
     if src.points.is_empty() {
         return 0.0;
     }
+    let stride = src.points.len().div_ceil(max_points.max(1)).max(1);
     let s2 = voxel * voxel;
     let similarity = |r2: f64| s2 / (s2 + r2);
-    let total: f64 = src
-        .points
-        .iter()
+    let sampled = src.points.iter().step_by(stride);
+    let count = sampled.len();
+    let total: f64 = sampled
         .filter_map(|p| {
             let q = t * p;
             let (j, d2) = reference.nearest_within(&q, max_distance)?;
-            let plane = reference.normals()[j].dot(&(q - reference.points[j]));
+            let plane = reference.normal(j).dot(&(q - reference.points[j]));
             Some(0.5 * (similarity(d2) + similarity(plane * plane)))
         })
         .sum();
-    total / src.points.len() as f64
+    total / count as f64
 }
 
 /// Source points one ICP iteration pairs at most: a larger cloud is sampled with a fixed
-/// stride (every k-th point, deterministic). 3,000 well-spread points fix four or six degrees of
-/// freedom to well under a centimetre; pairing every point of a 5 cm room cloud (10–20 k) made
-/// ICP half of the dense registration's time.
-pub const ICP_MAX_SOURCE_POINTS: usize = 3000;
+/// stride (every k-th point, deterministic). 1,500 well-spread points fix four or six degrees of
+/// freedom to well under a centimetre (on the 59 ScanNet pairs 1,500 and 3,000 give the same
+/// RR, IR and PIR); pairing every point of a 5 cm room cloud (10–20 k) made ICP half of the
+/// dense registration's time.
+pub const ICP_MAX_SOURCE_POINTS: usize = 1500;
 /// ICP stops when a step's norm (radians and metres together) is below this.
 pub const ICP_STEP_TOLERANCE: f64 = 1e-4;
 
@@ -158,6 +167,20 @@ pub fn icp(
     max_distance: f64,
     iterations: usize,
 ) -> Transform {
+    icp_until([src, reference], initial, model, max_distance, iterations, |_| false)
+}
+
+/// [`icp`] of `[source, reference]` that also stops as soon as `stop` holds for the current
+/// estimate (`T_ref_src`): a caller that knows where an estimate ends can cut the iterations
+/// short.
+pub fn icp_until(
+    [src, reference]: [&Cloud; 2],
+    initial: &Transform,
+    model: Model,
+    max_distance: f64,
+    iterations: usize,
+    stop: impl Fn(&Transform64) -> bool,
+) -> Transform {
     let mut t: Transform64 = nalgebra::convert(*initial);
     let stride = src.points.len().div_ceil(ICP_MAX_SOURCE_POINTS).max(1);
     for _ in 0..iterations {
@@ -166,7 +189,7 @@ pub fn icp(
         for p in src.points.iter().step_by(stride) {
             let q = t * p;
             let Some((j, _)) = reference.nearest_within(&q, max_distance) else { continue };
-            let n = reference.normals()[j];
+            let n = reference.normal(j);
             let r = n.dot(&(q - reference.points[j]));
             // d r / d(ω, v) for q' = (I + [ω]×) q + v.
             let j6 = Vector6::new(
@@ -202,7 +225,7 @@ pub fn icp(
         t = update * t;
         // Converged: the last step moved by under 0.1 mm / 0.006° (a 10⁻⁶ stop gave the same
         // dense results on the 59 ScanNet pairs with ≈ 15 % more solve time).
-        if step.norm() < ICP_STEP_TOLERANCE {
+        if step.norm() < ICP_STEP_TOLERANCE || stop(&t) {
             break;
         }
     }
