@@ -47,7 +47,8 @@ pub struct FeatureCloud {
 /// (`0 + dx² + dy² + dz²`, kept when `≤ radius²`); the grid only proposes candidates (its
 /// cells reach a little farther).
 fn near_squared(grid: &Grid, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
-    let mut found: Vec<(usize, f32)> = Vec::new();
+    // A 25 cm ball on 5 cm voxels holds one to three hundred points.
+    let mut found: Vec<(usize, f32)> = Vec::with_capacity(256);
     let reach = f64::from(radius) * (1.0 + 1e-4);
     grid.visit_near(&p.cast::<f64>(), reach, |j, q| {
         // The grid's f64 copy of an f32 point converts back exactly.

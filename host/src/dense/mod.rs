@@ -199,6 +199,7 @@ pub fn register_dense_with(
         noise_bound: DENSE_NOISE_BOUND_M,
         model: Model::FourDof,
         parallel: false,
+        node_limit: 2_000,
         ..HybridConfig::default()
     };
     let solved = solve_verified(&a, &b, &config, Some((&verify[0], &verify[1]))).ok();
@@ -209,10 +210,13 @@ pub fn register_dense_with(
     // node match elsewhere cannot pull. Each is refined by ICP coarse to fine (the published
     // 20 cm / 0.5 m, then 5 cm voxels within 15 cm) and competes raw and refined on fine
     // verification (ICP can slide along repeated structure).
-    let per_node = groups
-        .windows(2)
-        .filter(|w| w[1] - w[0] >= MIN_LOCAL_MATCHES)
-        .filter_map(|w| solve(&ps[w[0]..w[1]], &qs[w[0]..w[1]], &config).ok().map(|s| s.transform));
+    // A node pair's pose is GNC on its own matches: a pair GNC cannot explain ranks low on
+    // rough verification anyway, and the clique pyramid on every such pair cost more than the
+    // global solve.
+    let local_config = HybridConfig { switch_ratio: 0.0, ..config.clone() };
+    let per_node = groups.windows(2).filter(|w| w[1] - w[0] >= MIN_LOCAL_MATCHES).filter_map(|w| {
+        solve(&ps[w[0]..w[1]], &qs[w[0]..w[1]], &local_config).ok().map(|s| s.transform)
+    });
     let [src_icp, ref_icp] = &coarse_icp;
     let rough = |t: &Transform| {
         let (reach, voxel) = (ICP_MAX_DISTANCE_M, ICP_VOXEL_M);
