@@ -8,6 +8,7 @@
 
 use nalgebra::{Point3, Vector3};
 
+use super::memo::Memo;
 use super::spin::SPIN_DIM;
 use crate::robust::grid::Grid;
 use crate::robust::verify::normal_of;
@@ -27,7 +28,7 @@ pub struct FeatureCloud {
     /// Points, metres.
     pub points: Vec<Point3<f32>>,
     /// Normals, estimated when first needed (most points never are).
-    normals: Vec<Option<Vector3<f32>>>,
+    normals: Memo<Vector3<f32>>,
     centroid: Vector3<f32>,
     normal_radius: f32,
     /// Nearest point and radius searches (normals, features); cells of the feature radius
@@ -35,11 +36,11 @@ pub struct FeatureCloud {
     grid: Grid,
     feature_radius: f32,
     /// SPFH of each point, computed when first needed.
-    spfh: Vec<Option<[f32; FPFH_DIM]>>,
+    spfh: Memo<[f32; FPFH_DIM]>,
     /// FPFH of each point, computed when first needed (a node in several matches asks again).
-    fpfh: Vec<Option<[f32; FPFH_DIM]>>,
+    fpfh: Memo<[f32; FPFH_DIM]>,
     /// Spin image of each point, likewise.
-    pub(super) spin: Vec<Option<[f32; SPIN_DIM]>>,
+    pub(super) spin: Memo<[f32; SPIN_DIM]>,
 }
 
 /// Points of the grid's cloud within `radius` of `p`, `(index, squared distance)` in the grid's visiting
@@ -80,10 +81,10 @@ impl FeatureCloud {
         let as_f64: Vec<Point3<f64>> = points.iter().map(|p| p.cast::<f64>()).collect();
         let grid = Grid::new(&as_f64, f64::from(FEATURE_RADIUS_VOXELS * voxel));
         Self {
-            normals: vec![None; points.len()],
-            spfh: vec![None; points.len()],
-            fpfh: vec![None; points.len()],
-            spin: vec![None; points.len()],
+            normals: Memo::new(points.len()),
+            spfh: Memo::new(points.len()),
+            fpfh: Memo::new(points.len()),
+            spin: Memo::new(points.len()),
             points,
             centroid,
             normal_radius,
@@ -94,7 +95,7 @@ impl FeatureCloud {
 
     /// Normal of point `i` (PCA over the normal radius, oriented towards the centroid).
     pub(super) fn normal(&mut self, i: usize) -> Vector3<f32> {
-        if let Some(n) = self.normals[i] {
+        if let Some(n) = self.normals.get(i) {
             return n;
         }
         let near = near_squared(&self.grid, &self.points[i], self.normal_radius);
@@ -104,7 +105,7 @@ impl FeatureCloud {
     /// [`Self::normal`] from `near`, `(index, squared distance)` of at least every point
     /// within the normal radius of point `i` (in any order).
     pub(super) fn normal_among(&mut self, i: usize, near: &[(usize, f32)]) -> Vector3<f32> {
-        if let Some(n) = self.normals[i] {
+        if let Some(n) = self.normals.get(i) {
             return n;
         }
         let p = self.points[i];
@@ -118,7 +119,7 @@ impl FeatureCloud {
         if n.dot(&(self.centroid - p.coords)) < 0.0 {
             n = -n;
         }
-        self.normals[i] = Some(n);
+        self.normals.set(i, n);
         n
     }
 
@@ -147,7 +148,7 @@ impl FeatureCloud {
     /// SPFH of point `i`; `neighbours` are its points within the feature radius when the
     /// caller already has them.
     fn spfh(&mut self, i: usize, neighbours: Option<&[(usize, f32)]>) -> [f32; FPFH_DIM] {
-        if let Some(h) = self.spfh[i] {
+        if let Some(h) = self.spfh.get(i) {
             return h;
         }
         let (p, n) = (self.points[i], self.normal(i));
@@ -191,13 +192,13 @@ impl FeatureCloud {
                 *h *= 100.0 / count as f32;
             }
         }
-        self.spfh[i] = Some(hist);
+        self.spfh.set(i, hist);
         hist
     }
 
     /// FPFH of point `i`, each angle's histogram summing to 100.
     pub fn fpfh(&mut self, i: usize) -> [f32; FPFH_DIM] {
-        if let Some(f) = self.fpfh[i] {
+        if let Some(f) = self.fpfh.get(i) {
             return f;
         }
         let p = self.points[i];
@@ -223,7 +224,7 @@ impl FeatureCloud {
                 block.iter_mut().for_each(|v| *v *= 100.0 / s);
             }
         }
-        self.fpfh[i] = Some(out);
+        self.fpfh.set(i, out);
         out
     }
 }

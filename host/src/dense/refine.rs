@@ -9,8 +9,9 @@ use super::FINE_ICP_MAX_DISTANCE_M;
 use crate::metrics::{Transform64, rre_deg, rte_m, to_f64};
 use crate::robust::verify::{Cloud, ICP_MAX_DISTANCE_M, icp, icp_until};
 
-/// ICP iterations per level at most (each level also stops on convergence).
-pub const ICP_ITERATIONS: usize = 30;
+/// ICP iterations per level at most (each level also stops on convergence; the median
+/// candidate converges in under 10, and 15 gives the same RR, IR and PIR as 30).
+pub const ICP_ITERATIONS: usize = 15;
 /// Two coarse ICP results closer than this (metres) and [`SAME_POSE_DEG`] share one fine ICP:
 /// the fine level starts well inside its 15 cm reach either way. On the 59 ScanNet pairs the
 /// median pair refines 4 candidates to 1 distinct pose.

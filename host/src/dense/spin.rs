@@ -18,7 +18,7 @@ pub const SPIN_DIM: usize = RADIAL_BINS * HEIGHT_BINS;
 impl FeatureCloud {
     /// The spin image of point `i` (cached: a node in several matches asks again).
     pub fn spin_image(&mut self, i: usize) -> [f32; SPIN_DIM] {
-        if let Some(image) = self.spin[i] {
+        if let Some(image) = self.spin.get(i) {
             return image;
         }
         let neighbours = self.feature_neighbours(i);
@@ -47,7 +47,7 @@ impl FeatureCloud {
         if count > 0 {
             image.iter_mut().for_each(|v| *v *= 100.0 / count as f32);
         }
-        self.spin[i] = Some(image);
+        self.spin.set(i, image);
         image
     }
 }
