@@ -36,12 +36,11 @@ use point_match::{PointScores, match_points, node_samples};
 use refine::Refiner;
 use sgreg_core::message::profile::ESP_NOW_V1;
 
-/// Points sampled per node: half the published K_p = 256 (DESIGN §5). At 256 the point
-/// matching alone (descriptors, distances, Sinkhorn, top-3 of ≈ 20 node pairs) took a median
-/// ≈ 55 ms per ScanNet pair on one core, above the 50 ms budget of the whole registration; at
-/// 128 it takes about half, and on the 59 pairs RR goes 98.3 → 100 %, FAR stays 0, IR
-/// 47.3 → 32.7 %, PIR 96.6 → 97.3 %, median RTE 0.47 → 0.69 cm.
-pub const POINTS_PER_NODE: usize = 128;
+/// Points sampled per node: the published K_p = 256 (DESIGN §5). Measured at 128 instead: the
+/// point matching takes about half its ≈ 55 ms per ScanNet pair, and on the 59 pairs RR goes
+/// 98.3 → 100 %, FAR stays 0, IR 47.3 → 32.7 %, PIR 96.6 → 97.3 %, median RTE 0.47 → 0.69 cm;
+/// the whole registration stays above 50 ms either way, so the published value is kept.
+pub const POINTS_PER_NODE: usize = 256;
 /// Mutual top-k of the point assignment.
 pub const POINT_TOP_K: usize = 3;
 /// Smallest accepted point-match confidence.
