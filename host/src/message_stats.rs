@@ -95,8 +95,9 @@ pub fn full_message(
 /// Measures one scene.
 pub fn scene_cost(scene: &Scene, learned: &LearnedModel) -> Result<SceneCost> {
     let (graph, per_profile) = coarse_cost(scene, learned)?;
-    let nodes: Vec<NodePoints> =
-        graph.nodes().iter().map(|n| scene.dense_points(n.id, n.center)).collect();
+    let ids: Vec<(u16, nalgebra::Point3<f32>)> =
+        graph.nodes().iter().map(|n| (n.id, n.center)).collect();
+    let nodes: Vec<NodePoints> = scene.dense_points(&ids);
     let dense = DenseMessage::encode(1, 0, &nodes, UDP.mtu)
         .with_context(|| format!("{}: dense message", scene.name))?;
     Ok(SceneCost {

@@ -53,17 +53,41 @@ pub enum ToGraphError {
 }
 
 impl Scene {
-    /// Node `id` with `center` (the graph's, which is what the coarse message sends) and its
-    /// points voxelised at 5 cm, as the dense message carries them.
-    pub fn dense_points(&self, id: u16, center: Point3<f32>) -> crate::dense_message::NodePoints {
-        let points: Vec<Point3<f32>> = self.points_of(id).copied().collect();
-        let points = crate::voxel::voxel_downsample(&points, crate::dense_message::DENSE_VOXEL_M);
-        crate::dense_message::NodePoints { id, center, points }
+    /// Nodes `(id, center)` (the graph's centers, which is what the coarse message sends) with
+    /// their points voxelised at 5 cm, as the dense message carries them, in the given order.
+    pub fn dense_points(
+        &self,
+        nodes: &[(u16, Point3<f32>)],
+    ) -> Vec<crate::dense_message::NodePoints> {
+        let ids: Vec<u16> = nodes.iter().map(|&(id, _)| id).collect();
+        let mut by_node = self.points_of_nodes(&ids);
+        nodes
+            .iter()
+            .map(|&(id, center)| {
+                let points = by_node.remove(&id).unwrap_or_default();
+                let points =
+                    crate::voxel::voxel_downsample(&points, crate::dense_message::DENSE_VOXEL_M);
+                crate::dense_message::NodePoints { id, center, points }
+            })
+            .collect()
     }
 
     /// Points of node `id`.
     pub fn points_of(&self, id: u16) -> impl Iterator<Item = &Point3<f32>> {
         self.points.iter().zip(&self.instances).filter(move |(_, i)| **i == id).map(|(p, _)| p)
+    }
+
+    /// The points of each node in `ids`, in cloud order (as [`Self::points_of`] gives them),
+    /// from one pass over the cloud; a node without points maps to an empty list.
+    pub fn points_of_nodes(&self, ids: &[u16]) -> std::collections::HashMap<u16, Vec<Point3<f32>>> {
+        let mut by_node: std::collections::HashMap<u16, Vec<Point3<f32>>> =
+            ids.iter().map(|&id| (id, Vec::new())).collect();
+        for (p, id) in self.points.iter().zip(&self.instances) {
+            if let Some(points) = by_node.get_mut(id) {
+                points.push(*p);
+            }
+        }
+        by_node
     }
 
     /// Number of points of every node, by node position.
@@ -152,5 +176,25 @@ impl Scene {
             .zip(counts)
             .map(|(sum, n)| (n >= 4).then(|| (sum / n as f64).cast::<f32>()))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_of_nodes_equals_the_per_node_walk() {
+        let scene = Scene {
+            points: (0..12).map(|i| Point3::new(i as f32, 0.0, 0.0)).collect(),
+            instances: vec![3, 1, 3, 2, 1, 1, 3, 7, 2, 3, 1, 2],
+            ..Scene::default()
+        };
+        let ids = [1, 3, 9, 2];
+        let grouped = scene.points_of_nodes(&ids);
+        for id in ids {
+            let walked: Vec<Point3<f32>> = scene.points_of(id).copied().collect();
+            assert_eq!(grouped[&id], walked);
+        }
     }
 }

@@ -4,14 +4,6 @@
 
 use nalgebra::{Point3, Vector3};
 
-/// `⌊x⌋ as i64` without a call to `floor` (the baseline x86-64 target has no rounding
-/// instruction, and the voxel and grid keys ask for millions): the same value for every `x`,
-/// non-finite ones included (`as` saturates either way).
-pub fn floor_i64(x: f64) -> i64 {
-    let t = x as i64;
-    if (t as f64) > x { t.saturating_sub(1) } else { t }
-}
-
 /// Bits per axis of a packed cube key.
 const AXIS_BITS: u32 = 21;
 
@@ -21,7 +13,7 @@ fn cube_keys(points: &[Point3<f32>], voxel: f64) -> Vec<[i64; 3]> {
         .iter()
         .map(|p| {
             let p = p.cast::<f64>();
-            [0, 1, 2].map(|a| floor_i64(p[a] / voxel))
+            [0, 1, 2].map(|a| (p[a] / voxel).floor() as i64)
         })
         .collect()
 }
@@ -119,18 +111,6 @@ mod tests {
             *cube = (cube.0 + p.coords, cube.1 + 1);
         }
         cubes.values().map(|(s, n)| Point3::from(s / *n as f64)).collect()
-    }
-
-    #[test]
-    fn floor_i64_equals_floor() {
-        let edge =
-            [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999, -3.000_001, 1e15 + 0.5, -1e15 - 0.5];
-        let special =
-            [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 1e300, -1e300, f64::MIN_POSITIVE];
-        for x in edge.into_iter().chain(special).chain((0..1000).map(|i| (i as f64 - 500.0) * 0.37))
-        {
-            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
-        }
     }
 
     #[test]

@@ -9,10 +9,9 @@ use anyhow::{Context, Result, ensure};
 use nalgebra::Point3;
 use sgreg_core::message::profile::UDP;
 
-use super::nodes::points_of_nodes;
-use crate::dense_message::{DENSE_VOXEL_M, DenseMessage, DenseReceiver, NodePoints};
+use crate::dense_message::{DENSE_VOXEL_M, DenseMessage, DenseReceiver};
 use crate::scene::Scene;
-use crate::voxel::{voxel_count, voxel_downsample};
+use crate::voxel::voxel_count;
 
 /// Agent id of the reference side in the simulated exchange.
 const REFERENCE_AGENT: u8 = 2;
@@ -54,20 +53,12 @@ pub fn request_points(
     let mut ids = requested.to_vec();
     ids.sort_unstable();
     ids.dedup();
-    let mut by_node = points_of_nodes(reference, &ids);
-    // As `Scene::dense_points` builds them, from one pass over the cloud.
-    let nodes: Vec<NodePoints> = ids
+    let known: Vec<(u16, Point3<f32>)> = ids
         .iter()
         .filter_map(|&id| reference.nodes.iter().find(|n| n.id == id))
-        .map(|n| {
-            let points = by_node.remove(&n.id).unwrap_or_default();
-            NodePoints {
-                id: n.id,
-                center: n.center,
-                points: voxel_downsample(&points, DENSE_VOXEL_M),
-            }
-        })
+        .map(|n| (n.id, n.center))
         .collect();
+    let nodes = reference.dense_points(&known);
     let request = 1;
     let message = DenseMessage::encode(REFERENCE_AGENT, request, &nodes, UDP.mtu)
         .with_context(|| format!("{}: dense message", reference.name))?;

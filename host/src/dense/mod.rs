@@ -7,7 +7,6 @@
 pub mod fpfh;
 pub mod link;
 mod memo;
-pub mod nodes;
 mod point_match;
 mod refine;
 pub mod spin;
@@ -172,7 +171,7 @@ pub fn register_dense_with(
     });
     let mut scores = Box::new(PointScores::new());
     let src_ids: Vec<u16> = coarse.matches.iter().map(|m| m.src_id).collect();
-    let own = nodes::points_of_nodes(src, &src_ids);
+    let own = src.points_of_nodes(&src_ids);
     let (mut ps, mut qs, mut conf) = (Vec::new(), Vec::new(), Vec::new());
     // Where each node pair's point matches start in `ps` / `qs`.
     let mut groups = Vec::with_capacity(coarse.matches.len() + 1);

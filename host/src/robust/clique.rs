@@ -249,9 +249,11 @@ fn greedy(graph: &BitGraph, order: &[usize], bound: &[usize], patience: usize) -
 /// The subgraph induced by `members`, renumbered densest first (the reverse of its own
 /// smallest-last order), with the vertex of `graph` behind each new index.
 fn ordered_subgraph(graph: &BitGraph, members: &[usize]) -> (BitGraph, Vec<usize>) {
-    let (_, peeling) = degeneracy(&graph.induced(members));
-    let order: Vec<usize> = peeling.iter().rev().map(|&i| members[i]).collect();
-    (graph.induced(&order), order)
+    let plain = graph.induced(members);
+    let densest_first: Vec<usize> = degeneracy(&plain).1.into_iter().rev().collect();
+    let order = densest_first.iter().map(|&i| members[i]).collect();
+    // Reordered from the small subgraph, not again from the whole graph's long rows.
+    (plain.induced(&densest_first), order)
 }
 
 /// The set `0..n` as bits.

@@ -95,7 +95,7 @@ impl Grid {
 
     /// Cell coordinates of `p` (may lie outside the grid).
     fn key(&self, p: &Point3<f64>) -> [i64; 3] {
-        [0, 1, 2].map(|a| crate::voxel::floor_i64((p[a] - self.origin[a]) / self.cell))
+        [0, 1, 2].map(|a| ((p[a] - self.origin[a]) / self.cell).floor() as i64)
     }
 
     fn flat(&self, k: [i64; 3]) -> usize {

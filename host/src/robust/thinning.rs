@@ -51,7 +51,7 @@ pub fn voxel_top_k(
     let mut taken: HashMap<[i64; 3], usize> = HashMap::new();
     let mut out = Vec::new();
     for i in order {
-        let key = [0, 1, 2].map(|a| crate::voxel::floor_i64(f64::from(src[i][a] / voxel)));
+        let key = [0, 1, 2].map(|a| (src[i][a] / voxel).floor() as i64);
         let count = taken.entry(key).or_default();
         if *count < per_voxel {
             *count += 1;

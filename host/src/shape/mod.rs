@@ -85,11 +85,10 @@ pub fn scene_shapes(
     ids: impl IntoIterator<Item = u16>,
     descriptor: PointFeature,
 ) -> Result<Vec<Option<ShapeFeature>>, ShapeError> {
-    ids.into_iter()
-        .map(|id| {
-            let points: Vec<Point3<f32>> = scene.points_of(id).copied().collect();
-            node_shape(id, &points, descriptor)
-        })
+    let ids: Vec<u16> = ids.into_iter().collect();
+    let by_node = scene.points_of_nodes(&ids);
+    ids.iter()
+        .map(|&id| node_shape(id, by_node.get(&id).map_or(&[], Vec::as_slice), descriptor))
         .collect()
 }
 
