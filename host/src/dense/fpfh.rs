@@ -11,7 +11,7 @@ use nalgebra::{Point3, Vector3};
 use super::memo::Memo;
 use super::spin::SPIN_DIM;
 use crate::robust::grid::Grid;
-use crate::robust::verify::normal_of;
+use crate::robust::normal::normal_of;
 
 /// Bins per angle; the descriptor has three angles.
 pub const BINS: usize = 11;

@@ -187,6 +187,14 @@ impl Grid {
             return;
         }
         let mut bound = max_distance * max_distance;
+        // The query's own cell first: its nearest point there usually bounds the search so
+        // tightly that the neighbouring cells are skipped by their gap.
+        let centre = inside.then(|| self.flat(key));
+        if let Some(c) = centre {
+            for (i, r) in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                bound = visit(*i, r, bound);
+            }
+        }
         // Squared gap along axis `a` between `q` and cell row `k`.
         let gap = |a: usize, k: i64| {
             let start = self.origin[a] + k as f64 * self.cell;
@@ -220,6 +228,9 @@ impl Grid {
                         continue;
                     }
                     let c = self.flat([x, y, z]);
+                    if centre == Some(c) {
+                        continue;
+                    }
                     let bucket = &self.items[self.starts[c] as usize..self.starts[c + 1] as usize];
                     for (i, r) in bucket {
                         bound = visit(*i, r, bound);

@@ -7,6 +7,7 @@ pub mod clique;
 pub mod compat;
 pub mod grid;
 pub mod hybrid;
+pub mod normal;
 pub mod synthetic;
 pub mod thinning;
 pub mod verify;

@@ -8,13 +8,11 @@
 
 use std::sync::OnceLock;
 
-use nalgebra::{
-    Matrix3, Matrix4, Matrix6, Point3, Rotation3, SymmetricEigen, Translation3, Vector3, Vector4,
-    Vector6,
-};
+use nalgebra::{Matrix4, Matrix6, Point3, Rotation3, Translation3, Vector3, Vector4, Vector6};
 use sgreg_core::pose::{Model, Transform};
 
 use super::grid::Grid;
+use super::normal::normal_of;
 use crate::metrics::Transform64;
 
 /// Published verification voxel, metres.
@@ -83,28 +81,6 @@ impl Cloud {
         }
         self.index().grid.nearest_within(p, max_distance)
     }
-}
-
-/// The eigenvector of the smallest eigenvalue of the neighbours' covariance.
-pub(crate) fn normal_of<'a>(points: impl Iterator<Item = &'a Point3<f64>>) -> Vector3<f64> {
-    let points: Vec<&Point3<f64>> = points.collect();
-    if points.len() < 3 {
-        return Vector3::z();
-    }
-    let mean = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len() as f64;
-    let cov = points.iter().fold(Matrix3::zeros(), |c, p| {
-        let d = p.coords - mean;
-        c + d * d.transpose()
-    });
-    let eigen = SymmetricEigen::new(cov);
-    let (mut smallest, mut value) = (0, f64::INFINITY);
-    for i in 0..3 {
-        if eigen.eigenvalues[i] < value {
-            (smallest, value) = (i, eigen.eigenvalues[i]);
-        }
-    }
-    let n = eigen.eigenvectors.column(smallest).into_owned();
-    if n.norm() > 0.0 { n.normalize() } else { Vector3::z() }
 }
 
 /// Verification score of `t` (`T_ref_src`) in [0, 1]; higher is better.
