@@ -146,9 +146,12 @@ fn run_pair(
     let src = read_scene(&pair.src_dir)?;
     let reference = read_scene(&pair.ref_dir)?;
     let read_ms = ms(start);
-    let estimate = match mode {
+    // The total stops before figures only the report needs (the whole-cloud bytes).
+    let (estimate, total_ms) = match mode {
         Mode::Coarse => {
-            coarse_estimate(&register(&src, &reference, workspace, method, learned, fusion)?)
+            let estimate =
+                coarse_estimate(&register(&src, &reference, workspace, method, learned, fusion)?);
+            (estimate, ms(start))
         }
         Mode::Dense => {
             let learned = match learned {
@@ -163,10 +166,14 @@ fn run_pair(
                 point_feature,
                 fusion,
             )?;
-            dense_estimate(dense)
+            let mut estimate = dense_estimate(dense);
+            let total_ms = ms(start);
+            if let Some(link) = &mut estimate.link {
+                link.whole_cloud = Some(crate::dense::link::whole_cloud_bytes(&reference));
+            }
+            (estimate, total_ms)
         }
     };
-    let total_ms = ms(start);
 
     let truth = &pair.t_ref_src;
     let overlap = NodeOverlap::compute(&src, &reference, truth);
@@ -320,7 +327,7 @@ fn link_total(results: &[PairResult]) -> Option<LinkBytes> {
         coarse: links.iter().map(|l| l.coarse).sum(),
         dense: links.iter().map(|l| l.dense).sum(),
         dense_points: links.iter().map(|l| l.dense_points).sum(),
-        whole_cloud: links.iter().map(|l| l.whole_cloud).sum(),
+        whole_cloud: links.iter().map(|l| l.whole_cloud).sum::<Option<usize>>(),
     })
 }
 
@@ -371,6 +378,7 @@ pub fn render(results: &[PairResult]) -> String {
         let _ = writeln!(out, "{label:<12} {}", cells.join(""));
     }
     if let Some(total) = link_total(results) {
+        let whole = total.whole_cloud.unwrap_or(0);
         let pairs = results.iter().filter(|r| r.link.is_some()).count().max(1) as f64;
         let kb = |b: usize| b as f64 / pairs / 1000.0;
         let _ = writeln!(
@@ -381,8 +389,8 @@ pub fn render(results: &[PairResult]) -> String {
             kb(total.dense),
             total.dense_points as f64 / pairs,
             kb(total.total()),
-            kb(total.whole_cloud),
-            100.0 * total.total() as f64 / total.whole_cloud.max(1) as f64,
+            kb(whole),
+            100.0 * total.total() as f64 / whole.max(1) as f64,
         );
     }
     out

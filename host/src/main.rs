@@ -366,7 +366,7 @@ fn run() -> Result<ExitCode> {
             if dense {
                 // `load_learned` gives a model for the learned method, the only one dense takes.
                 let learned = learned.as_ref().context("dense mode needs the learned model")?;
-                let registration = sgreg_host::dense::register_dense_with(
+                let mut registration = sgreg_host::dense::register_dense_with(
                     &src_scene,
                     &ref_scene,
                     &mut workspace,
@@ -374,6 +374,8 @@ fn run() -> Result<ExitCode> {
                     point_features,
                     &fusion,
                 )?;
+                registration.link.whole_cloud =
+                    Some(sgreg_host::dense::link::whole_cloud_bytes(&ref_scene));
                 let report = sgreg_host::report::dense(&src_scene, &registration, truth.as_ref());
                 emit(&report.text, &report.json, json.as_deref())?;
                 let input = sgreg_host::viz::VizInput {

@@ -146,7 +146,7 @@ pub fn dense(
         link.dense,
         link.dense_points,
         link.total(),
-        link.whole_cloud
+        link.whole_cloud.map_or_else(|| "not measured".to_string(), |b| b.to_string())
     );
     json["link_bytes"] = serde_json::json!({
         "coarse": link.coarse, "dense": link.dense, "total": link.total(),

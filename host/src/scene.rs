@@ -80,14 +80,27 @@ impl Scene {
     /// The points of each node in `ids`, in cloud order (as [`Self::points_of`] gives them),
     /// from one pass over the cloud; a node without points maps to an empty list.
     pub fn points_of_nodes(&self, ids: &[u16]) -> std::collections::HashMap<u16, Vec<Point3<f32>>> {
-        let mut by_node: std::collections::HashMap<u16, Vec<Point3<f32>>> =
-            ids.iter().map(|&id| (id, Vec::new())).collect();
-        for (p, id) in self.points.iter().zip(&self.instances) {
-            if let Some(points) = by_node.get_mut(id) {
+        // Instance id → list, by a table over all u16 ids: one hash per point was a
+        // millisecond of every dense registration.
+        let mut slot = vec![u32::MAX; usize::from(u16::MAX) + 1];
+        let mut lists: Vec<Vec<Point3<f32>>> = Vec::new();
+        for &id in ids {
+            if slot[usize::from(id)] == u32::MAX {
+                slot[usize::from(id)] = lists.len() as u32;
+                lists.push(Vec::new());
+            }
+        }
+        for (p, &id) in self.points.iter().zip(&self.instances) {
+            if let Some(points) = lists.get_mut(slot[usize::from(id)] as usize) {
                 points.push(*p);
             }
         }
-        by_node
+        ids.iter()
+            .filter_map(|&id| {
+                let k = std::mem::replace(&mut slot[usize::from(id)], u32::MAX);
+                lists.get_mut(k as usize).map(|points| (id, std::mem::take(points)))
+            })
+            .collect()
     }
 
     /// Number of points of every node, by node position.

@@ -50,7 +50,9 @@ fn only_the_matched_reference_nodes_points_cross_the_link() {
         let matched_points: usize =
             matched.iter().map(|&id| p.reference.points_of(id).count()).sum();
         assert!(link.dense_points <= matched_points, "{link:?} vs {matched_points}");
-        assert!(link.dense_points * 12 <= link.whole_cloud, "{link:?}");
+        assert_eq!(link.whole_cloud, None, "a report figure, not measured by the registration");
+        let whole = sgreg_host::dense::link::whole_cloud_bytes(&p.reference);
+        assert!(link.dense_points * 12 <= whole, "{link:?} vs {whole}");
     }
 }
 

@@ -31,8 +31,9 @@ pub struct LinkBytes {
     /// Points the dense message carried.
     pub dense_points: usize,
     /// The whole reference cloud at 5 cm voxels as three f32 per point (what KISS-Matcher and
-    /// other whole-cloud registrations need on the link).
-    pub whole_cloud: usize,
+    /// other whole-cloud registrations need on the link): a comparison figure the registration
+    /// itself never needs, so it is `None` until a report asks [`whole_cloud_bytes`].
+    pub whole_cloud: Option<usize>,
 }
 
 impl LinkBytes {
@@ -40,6 +41,11 @@ impl LinkBytes {
     pub fn total(&self) -> usize {
         self.coarse + self.dense
     }
+}
+
+/// Bytes of the whole `reference` cloud at 5 cm voxels as three f32 per point.
+pub fn whole_cloud_bytes(reference: &Scene) -> usize {
+    voxel_count(&reference.points, f64::from(DENSE_VOXEL_M)) * RAW_POINT_BYTES
 }
 
 /// The reference nodes `requested` (ids, deduplicated) sent as a dense message over UDP-sized
@@ -67,12 +73,11 @@ pub fn request_points(
         receiver.apply(chunk).with_context(|| format!("{}: dense chunk", reference.name))?;
     }
     ensure!(receiver.is_complete(), "{}: dense message incomplete", reference.name);
-    let whole = voxel_count(&reference.points, f64::from(DENSE_VOXEL_M));
     let bytes = LinkBytes {
         coarse: coarse_bytes,
         dense: message.bytes(),
         dense_points: message.points,
-        whole_cloud: whole * RAW_POINT_BYTES,
+        whole_cloud: None,
     };
     Ok((receiver.nodes(), bytes))
 }

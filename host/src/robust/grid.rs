@@ -75,10 +75,16 @@ impl Grid {
             items[next[c] as usize] = (i as u32, [p.x, p.y, p.z]);
             next[c] += 1;
         }
+        // Each occupied cell marks its 27-cell neighbourhood once (cells hold several points).
         let mut occupied_near = vec![false; starts.len() - 1];
         let clamp = |v: i64, a: usize| v.clamp(0, dims[a] as i64 - 1);
-        for p in points {
-            let k = grid.key(p);
+        let [_, dy, dz] = dims.map(|d| d as i64);
+        for (c, w) in starts.windows(2).enumerate() {
+            if w[1] == w[0] {
+                continue;
+            }
+            let c = c as i64;
+            let k = [c / (dy * dz), c / dz % dy, c % dz];
             for x in clamp(k[0] - 1, 0)..=clamp(k[0] + 1, 0) {
                 for y in clamp(k[1] - 1, 1)..=clamp(k[1] + 1, 1) {
                     for z in clamp(k[2] - 1, 2)..=clamp(k[2] + 1, 2) {
