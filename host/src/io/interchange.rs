@@ -26,11 +26,15 @@ pub(crate) fn read(dir: &Path) -> Result<Scene, ReadError> {
     let instances = cloud
         .instances
         .ok_or_else(|| ReadError::format(&ply_path, "vertex has no `instance` property"))?;
-    let known: HashSet<u16> = nodes.iter().map(|n| n.id).collect();
-    let (mut points, mut owners) = (Vec::new(), Vec::new());
+    // Node ids as a table over all u16 ids (a hash per point showed in the read time).
+    let mut known = vec![false; usize::from(u16::MAX) + 1];
+    for n in &nodes {
+        known[usize::from(n.id)] = true;
+    }
+    let (mut points, mut owners) = (Vec::with_capacity(instances.len()), Vec::new());
     for (p, instance) in cloud.points.into_iter().zip(instances) {
         if let Ok(id) = u16::try_from(instance)
-            && known.contains(&id)
+            && known[usize::from(id)]
         {
             points.push(p);
             owners.push(id);

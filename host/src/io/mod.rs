@@ -10,6 +10,7 @@ mod fmfusion;
 mod interchange;
 mod pairset;
 mod ply;
+mod ply_binary;
 
 use std::path::{Path, PathBuf};
 

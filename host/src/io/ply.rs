@@ -11,9 +11,9 @@ use super::ReadError;
 
 /// One vertex as read.
 #[derive(Debug, Clone, Copy, Default)]
-struct Vertex {
-    xyz: [f64; 3],
-    instance: Option<i64>,
+pub(super) struct Vertex {
+    pub xyz: [f64; 3],
+    pub instance: Option<i64>,
 }
 
 impl PropertyAccess for Vertex {
@@ -75,15 +75,23 @@ pub(crate) fn read_points(path: &Path) -> Result<PointCloud, ReadError> {
     }
     let has_instance =
         ["instance", "instance_id", "label"].iter().any(|k| element.properties.contains_key(*k));
-    // Elements before `vertex` must be consumed in file order.
-    let mut vertices = Vec::new();
-    for (name, e) in &header.elements {
-        let read = parser.read_payload_for_element(&mut reader, e, &header).map_err(bad)?;
-        if name == "vertex" {
-            vertices = read;
-            break;
+    let vertices = match super::ply_binary::Layout::of(&header) {
+        Some(layout) => layout.read(reader.get_mut()).map_err(|e| {
+            ReadError::format(path, format!("not a valid PLY file: vertex data: {e}"))
+        })?,
+        None => {
+            // Elements before `vertex` must be consumed in file order.
+            let mut vertices = Vec::new();
+            for (name, e) in &header.elements {
+                let read = parser.read_payload_for_element(&mut reader, e, &header).map_err(bad)?;
+                if name == "vertex" {
+                    vertices = read;
+                    break;
+                }
+            }
+            vertices
         }
-    }
+    };
     let mut points = Vec::with_capacity(vertices.len());
     for (i, v) in vertices.iter().enumerate() {
         if !v.xyz.iter().all(|c| c.is_finite()) {
