@@ -33,7 +33,7 @@ pub struct FeatureCloud {
     normal_radius: f32,
     /// Nearest point and radius searches (normals, features); cells of the feature radius
     /// (a feature query reads 27 cells; half-size cells made it 125 and no faster).
-    grid: Grid,
+    grid: Buckets,
     feature_radius: f32,
     /// SPFH of each point, computed when first needed.
     spfh: Memo<[f32; FPFH_DIM]>,
@@ -43,28 +43,49 @@ pub struct FeatureCloud {
     pub(super) spin: Memo<[f32; SPIN_DIM]>,
 }
 
-/// Points of the grid's cloud within `radius` of `p`, `(index, squared distance)` in the grid's visiting
-/// order (deterministic). Distances are measured in f32 as kiddo's `SquaredEuclidean` does
-/// (`0 + dx² + dy² + dz²`, kept when `≤ radius²`); the grid only proposes candidates (its
-/// cells reach a little farther).
-fn near_squared(grid: &Grid, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
+/// A cloud's points bucketed by a grid's cells, as f32 in the grid's cell order: a radius query
+/// reads each cell's points contiguously (a third of the bytes of the grid's own f64 copies,
+/// and no conversion back).
+struct Buckets {
+    grid: Grid,
+    /// `(point index, coordinates)` in the grid's cell order.
+    points: Vec<(u32, [f32; 3])>,
+}
+
+impl Buckets {
+    fn new(points: &[Point3<f32>], cell: f32) -> Self {
+        let as_f64: Vec<Point3<f64>> = points.iter().map(|p| p.cast::<f64>()).collect();
+        let grid = Grid::new(&as_f64, f64::from(cell));
+        let points = grid.order().map(|i| (i as u32, points[i].coords.into())).collect();
+        Self { grid, points }
+    }
+}
+
+/// Points of the cloud within `radius` of `p`, `(index, squared distance)` in the grid's
+/// visiting order (deterministic). Distances are measured in f32 as kiddo's
+/// `SquaredEuclidean` does (`0 + dx² + dy² + dz²`, kept when `≤ radius²`); the grid only
+/// proposes candidates (its cells reach a little farther).
+fn near_squared(buckets: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
     // A 25 cm ball on 5 cm voxels holds one to three hundred points.
     let mut found: Vec<(usize, f32)> = Vec::with_capacity(256);
     let reach = f64::from(radius) * (1.0 + 1e-4);
-    grid.visit_near(&p.cast::<f64>(), reach, |j, q| {
-        // The grid's f64 copy of an f32 point converts back exactly.
-        let q = Point3::new(q[0] as f32, q[1] as f32, q[2] as f32);
-        let d2 =
-            0.0 + (p.x - q.x) * (p.x - q.x) + (p.y - q.y) * (p.y - q.y) + (p.z - q.z) * (p.z - q.z);
-        if d2 <= radius * radius {
-            found.push((j, d2));
+    let r2 = radius * radius;
+    buckets.grid.cells_near(&p.cast::<f64>(), reach, |cell| {
+        for &(j, q) in &buckets.points[cell] {
+            let d2 = 0.0
+                + (p.x - q[0]) * (p.x - q[0])
+                + (p.y - q[1]) * (p.y - q[1])
+                + (p.z - q[2]) * (p.z - q[2]);
+            if d2 <= r2 {
+                found.push((j as usize, d2));
+            }
         }
     });
     found
 }
 
 /// [`near_squared`] as `(index, distance)` by index.
-fn near(grid: &Grid, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
+fn near(grid: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
     let mut found = near_squared(grid, p, radius);
     found.sort_unstable_by_key(|&(i, _)| i);
     found.iter_mut().for_each(|n| n.1 = n.1.sqrt());
@@ -78,8 +99,7 @@ impl FeatureCloud {
         let centroid =
             points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
         let normal_radius = NORMAL_RADIUS_VOXELS * voxel;
-        let as_f64: Vec<Point3<f64>> = points.iter().map(|p| p.cast::<f64>()).collect();
-        let grid = Grid::new(&as_f64, f64::from(FEATURE_RADIUS_VOXELS * voxel));
+        let grid = Buckets::new(&points, FEATURE_RADIUS_VOXELS * voxel);
         Self {
             normals: Memo::new(points.len()),
             spfh: Memo::new(points.len()),
@@ -137,11 +157,12 @@ impl FeatureCloud {
     /// Index of the cloud point nearest to `p` (ties: the lower index; 0 for an empty cloud).
     pub fn nearest(&self, p: &Point3<f32>) -> usize {
         let p = p.cast::<f64>();
-        // A node sample lies within a cell of its cloud point: the bounded search answers, the
-        // unbounded one covers any other query.
-        self.grid
-            .nearest_within(&p, f64::from(self.feature_radius))
-            .or_else(|| self.grid.nearest_n(&p, 1).first().copied())
+        // A node sample (a 5 cm voxel of the node's points) lies within a voxel or two of its
+        // cloud point: the search bounded by the normal radius answers and prunes most cells,
+        // the unbounded one covers any other query (the same nearest point either way).
+        let grid = &self.grid.grid;
+        grid.nearest_within(&p, f64::from(self.normal_radius))
+            .or_else(|| grid.nearest_n(&p, 1).first().copied())
             .map_or(0, |(i, _)| i)
     }
 

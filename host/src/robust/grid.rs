@@ -9,6 +9,8 @@
 //! nothing in reach (most source points when the reference is a few requested nodes) stops at
 //! one flag. Answers are exact; ties go to the lower index.
 
+use std::ops::Range;
+
 use nalgebra::Point3;
 
 /// Most cells a grid allocates; a cloud spread wider gets larger cells (still exact, slower).
@@ -177,13 +179,44 @@ impl Grid {
         });
     }
 
-    /// Walks the cells within `max_distance` of `p`, skipping those farther than the current
-    /// bound; `visit(index, point, bound)` returns the new bound (squared metres).
+    /// The ranges of [`Self::order`] positions of the cells that come within `radius` of `p`
+    /// (a superset of the points within `radius`), in the same cell order as
+    /// [`Self::visit_near`], for a caller that keeps its own copy of the points in that order.
+    pub fn cells_near(&self, p: &Point3<f64>, radius: f64, mut visit: impl FnMut(Range<usize>)) {
+        self.scan_cells(p, radius, |cell, bound| {
+            visit(cell);
+            bound
+        });
+    }
+
+    /// The point index at each position of the grid's cell order.
+    pub fn order(&self) -> impl ExactSizeIterator<Item = usize> + '_ {
+        self.items.iter().map(|&(i, _)| i as usize)
+    }
+
+    /// Walks the points of the cells within `max_distance` of `p`, skipping cells farther than
+    /// the current bound; `visit(index, point, bound)` returns the new bound (squared metres).
     fn scan(
         &self,
         p: &Point3<f64>,
         max_distance: f64,
         mut visit: impl FnMut(u32, &[f64; 3], f64) -> f64,
+    ) {
+        self.scan_cells(p, max_distance, |cell, mut bound| {
+            for (i, r) in &self.items[cell] {
+                bound = visit(*i, r, bound);
+            }
+            bound
+        });
+    }
+
+    /// Walks the cells within `max_distance` of `p`, skipping those farther than the current
+    /// bound; `visit(item range, bound)` returns the new bound (squared metres).
+    fn scan_cells(
+        &self,
+        p: &Point3<f64>,
+        max_distance: f64,
+        mut visit: impl FnMut(Range<usize>, f64) -> f64,
     ) {
         let q = [p.x, p.y, p.z];
         let key = self.key(p);
@@ -192,14 +225,13 @@ impl Grid {
         if reach == 1 && inside && !self.occupied_near[self.flat(key)] {
             return;
         }
+        let bucket = |c: usize| self.starts[c] as usize..self.starts[c + 1] as usize;
         let mut bound = max_distance * max_distance;
         // The query's own cell first: its nearest point there usually bounds the search so
         // tightly that the neighbouring cells are skipped by their gap.
         let centre = inside.then(|| self.flat(key));
         if let Some(c) = centre {
-            for (i, r) in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
-                bound = visit(*i, r, bound);
-            }
+            bound = visit(bucket(c), bound);
         }
         // Squared gap along axis `a` between `q` and cell row `k`.
         let gap = |a: usize, k: i64| {
@@ -219,27 +251,37 @@ impl Grid {
             let hi = key[a].saturating_add(reach).min(self.dims[a] as i64 - 1);
             lo..=hi
         };
+        // Each axis's gaps once (the nested loops below would recompute the inner ones for
+        // every outer cell); cells beyond the cached span (wide searches) compute theirs.
+        const CACHED: usize = 8;
+        let gaps = [0, 1, 2].map(|a| {
+            let mut cached = [0.0; CACHED];
+            for (g, k) in cached.iter_mut().zip(range(a)) {
+                *g = gap(a, k);
+            }
+            cached
+        });
+        let gap_of = |a: usize, k: i64| {
+            let offset = (k - *range(a).start()) as usize;
+            if offset < CACHED { gaps[a][offset] } else { gap(a, k) }
+        };
         for x in range(0) {
-            let gx = gap(0, x);
+            let gx = gap_of(0, x);
             if gx > bound {
                 continue;
             }
             for y in range(1) {
-                let gxy = gx + gap(1, y);
+                let gxy = gx + gap_of(1, y);
                 if gxy > bound {
                     continue;
                 }
                 for z in range(2) {
-                    if gxy + gap(2, z) > bound {
+                    if gxy + gap_of(2, z) > bound {
                         continue;
                     }
                     let c = self.flat([x, y, z]);
-                    if centre == Some(c) {
-                        continue;
-                    }
-                    let bucket = &self.items[self.starts[c] as usize..self.starts[c + 1] as usize];
-                    for (i, r) in bucket {
-                        bound = visit(*i, r, bound);
+                    if centre != Some(c) {
+                        bound = visit(bucket(c), bound);
                     }
                 }
             }
