@@ -27,20 +27,21 @@ impl FeatureCloud {
         let radius = self.feature_radius();
         let mut image = [0f32; SPIN_DIM];
         let mut count = 0usize;
+        // Bins by multiplying with the bins per metre (no division or distance square root
+        // per neighbour: they were most of the descriptor's time).
+        let (per_alpha, per_beta) =
+            (RADIAL_BINS as f32 / radius, HEIGHT_BINS as f32 / (2.0 * radius));
+        let bin = |x: f32, bins: usize| (x.max(0.0) as usize).min(bins - 1);
         // Whole-count bins: the histogram does not depend on the neighbours' order.
         for (j, d2) in neighbours {
             if j == i {
                 continue;
             }
-            let d = d2.sqrt();
             let offset = self.points[j] - p;
             let beta = n.dot(&offset);
-            let alpha = (d * d - beta * beta).max(0.0).sqrt();
-            let bin = |x: f32, lo: f32, hi: f32, bins: usize| {
-                (((x - lo) / (hi - lo) * bins as f32).max(0.0) as usize).min(bins - 1)
-            };
-            let a = bin(alpha, 0.0, radius, RADIAL_BINS);
-            let b = bin(beta, -radius, radius, HEIGHT_BINS);
+            let alpha = (d2 - beta * beta).max(0.0).sqrt();
+            let a = bin(alpha * per_alpha, RADIAL_BINS);
+            let b = bin((beta + radius) * per_beta, HEIGHT_BINS);
             image[b * RADIAL_BINS + a] += 1.0;
             count += 1;
         }

@@ -103,7 +103,9 @@ impl Grid {
 
     /// Cell coordinates of `p` (may lie outside the grid).
     fn key(&self, p: &Point3<f64>) -> [i64; 3] {
-        [0, 1, 2].map(|a| ((p[a] - self.origin[a]) / self.cell).floor() as i64)
+        // Written out: `[0, 1, 2].map(..)` stayed a call per element in the hot queries.
+        let axis = |a: usize| ((p[a] - self.origin[a]) / self.cell).floor() as i64;
+        [axis(0), axis(1), axis(2)]
     }
 
     fn flat(&self, k: [i64; 3]) -> usize {
@@ -254,13 +256,12 @@ impl Grid {
         // Each axis's gaps once (the nested loops below would recompute the inner ones for
         // every outer cell); cells beyond the cached span (wide searches) compute theirs.
         const CACHED: usize = 8;
-        let gaps = [0, 1, 2].map(|a| {
-            let mut cached = [0.0; CACHED];
+        let mut gaps = [[0.0; CACHED]; 3];
+        for (a, cached) in gaps.iter_mut().enumerate() {
             for (g, k) in cached.iter_mut().zip(range(a)) {
                 *g = gap(a, k);
             }
-            cached
-        });
+        }
         let gap_of = |a: usize, k: i64| {
             let offset = (k - *range(a).start()) as usize;
             if offset < CACHED { gaps[a][offset] } else { gap(a, k) }
