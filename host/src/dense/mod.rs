@@ -63,9 +63,15 @@ pub const DENSE_NOISE_BOUND_M: f32 = 0.1;
 pub const FINE_ICP_MAX_DISTANCE_M: f64 = 0.15;
 /// Source points the fine verification of a candidate pose reads at most (a fixed stride
 /// through the 5 cm cloud of 10–20 k points; all of them were a quarter of the solve time).
-pub const FINE_VERIFY_POINTS: usize = 1500;
+/// Measured on the 59 ScanNet pairs together with [`ROUGH_VERIFY_POINTS`] and
+/// `ICP_MAX_SOURCE_POINTS` (1500/1000/1500, 1000/600/1000, 800/500/800, 600/400/600,
+/// 400/250/400): RR 98.3 %, FAR 0, IR 47.3 % and PIR 96.6–96.7 % at every setting, the
+/// median success RTE 0.4–0.5 cm, a few low-overlap pairs' RMSE moving by millimetres; the
+/// solve takes 20 → 11 ms from the first to the fourth, which is kept (the last saves nothing
+/// more).
+pub const FINE_VERIFY_POINTS: usize = 600;
 /// Source points (20 cm cloud) the rough verification ranking the node-pair poses reads at most.
-pub const ROUGH_VERIFY_POINTS: usize = 1000;
+pub const ROUGH_VERIFY_POINTS: usize = 400;
 /// A node pair proposes its own pose when it has at least this many point matches.
 pub const MIN_LOCAL_MATCHES: usize = 8;
 /// Node-pair poses that join the global and the coarse pose, best rough verification first.

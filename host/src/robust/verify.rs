@@ -124,11 +124,11 @@ pub fn verification_score_sampled(
 }
 
 /// Source points one ICP iteration pairs at most: a larger cloud is sampled with a fixed
-/// stride (every k-th point, deterministic). 1,500 well-spread points fix four or six degrees of
-/// freedom to well under a centimetre (on the 59 ScanNet pairs 1,500 and 3,000 give the same
-/// RR, IR and PIR); pairing every point of a 5 cm room cloud (10–20 k) made ICP half of the
-/// dense registration's time.
-pub const ICP_MAX_SOURCE_POINTS: usize = 1500;
+/// stride (every k-th point, deterministic). 600 well-spread points fix four or six degrees of
+/// freedom to well under a centimetre (on the 59 ScanNet pairs 600, 1,500 and 3,000 give the
+/// same RR, IR and PIR; see the dense verification budgets); pairing every point of a 5 cm
+/// room cloud (10–20 k) made ICP half of the dense registration's time.
+pub const ICP_MAX_SOURCE_POINTS: usize = 600;
 /// ICP stops when a step's norm (radians and metres together) is below this.
 pub const ICP_STEP_TOLERANCE: f64 = 1e-4;
 
