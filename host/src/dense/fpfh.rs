@@ -41,6 +41,9 @@ pub struct FeatureCloud {
     fpfh: Memo<[f32; FPFH_DIM]>,
     /// Spin image of each point, likewise.
     pub(super) spin: Memo<[f32; SPIN_DIM]>,
+    /// A neighbour list reused from one descriptor to the next (an allocation per point
+    /// showed in the profile).
+    pub(super) scratch: Vec<(usize, f32)>,
 }
 
 /// A cloud's points bucketed by a grid's cells, as f32 in the grid's cell order: a radius query
@@ -68,6 +71,18 @@ impl Buckets {
 fn near_squared(buckets: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
     // A 25 cm ball on 5 cm voxels holds one to three hundred points.
     let mut found: Vec<(usize, f32)> = Vec::with_capacity(256);
+    near_squared_into(buckets, p, radius, &mut found);
+    found
+}
+
+/// [`near_squared`] into `found` (cleared first), for a caller that reuses one buffer.
+fn near_squared_into(
+    buckets: &Buckets,
+    p: &Point3<f32>,
+    radius: f32,
+    found: &mut Vec<(usize, f32)>,
+) {
+    found.clear();
     let reach = f64::from(radius) * (1.0 + 1e-4);
     let r2 = radius * radius;
     buckets.grid.cells_near(&p.cast::<f64>(), reach, |cell| {
@@ -81,7 +96,6 @@ fn near_squared(buckets: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, 
             }
         }
     });
-    found
 }
 
 /// [`near_squared`] as `(index, distance)` by index.
@@ -110,6 +124,7 @@ impl FeatureCloud {
             normal_radius,
             grid,
             feature_radius: FEATURE_RADIUS_VOXELS * voxel,
+            scratch: Vec::new(),
         }
     }
 
@@ -122,20 +137,20 @@ impl FeatureCloud {
         self.normal_among(i, &near)
     }
 
-    /// [`Self::normal`] from `near`, `(index, squared distance)` of at least every point
-    /// within the normal radius of point `i` (in any order).
+    /// [`Self::normal`] from `near`, the search's answer for point `i` at the normal radius or
+    /// a larger one. The points within the normal radius are summed in the search's order,
+    /// which is the same at either radius (the same cells, in the same order, each in index
+    /// order; a larger radius only adds points): the normal does not depend on which search
+    /// asked first.
     pub(super) fn normal_among(&mut self, i: usize, near: &[(usize, f32)]) -> Vector3<f32> {
         if let Some(n) = self.normals.get(i) {
             return n;
         }
         let p = self.points[i];
         let r2 = self.normal_radius * self.normal_radius;
-        let mut within: Vec<usize> = near.iter().filter(|n| n.1 <= r2).map(|n| n.0).collect();
-        // Summed by index, whatever order the search visited.
-        within.sort_unstable();
-        let within: Vec<Point3<f64>> =
-            within.iter().map(|&j| self.points[j].cast::<f64>()).collect();
-        let mut n = normal_of(within.iter()).cast::<f32>();
+        let points = &self.points;
+        let within = near.iter().filter(|n| n.1 <= r2).map(|&(j, _)| points[j].cast::<f64>());
+        let mut n = normal_of(within).cast::<f32>();
         if n.dot(&(self.centroid - p.coords)) < 0.0 {
             n = -n;
         }
@@ -144,9 +159,9 @@ impl FeatureCloud {
     }
 
     /// Points within the feature radius of point `i`, `(index, squared distance)`, in the
-    /// search's (deterministic) order.
-    pub(super) fn feature_neighbours(&self, i: usize) -> Vec<(usize, f32)> {
-        near_squared(&self.grid, &self.points[i], self.feature_radius)
+    /// search's (deterministic) order, into `found` (cleared first).
+    pub(super) fn feature_neighbours(&self, i: usize, found: &mut Vec<(usize, f32)>) {
+        near_squared_into(&self.grid, &self.points[i], self.feature_radius, found);
     }
 
     /// The feature radius, metres.

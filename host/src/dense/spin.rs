@@ -21,7 +21,8 @@ impl FeatureCloud {
         if let Some(image) = self.spin.get(i) {
             return image;
         }
-        let neighbours = self.feature_neighbours(i);
+        let mut neighbours = std::mem::take(&mut self.scratch);
+        self.feature_neighbours(i, &mut neighbours);
         // The normal radius is inside the feature radius: one search serves both.
         let (p, n) = (self.points[i], self.normal_among(i, &neighbours));
         let radius = self.feature_radius();
@@ -33,7 +34,7 @@ impl FeatureCloud {
             (RADIAL_BINS as f32 / radius, HEIGHT_BINS as f32 / (2.0 * radius));
         let bin = |x: f32, bins: usize| (x.max(0.0) as usize).min(bins - 1);
         // Whole-count bins: the histogram does not depend on the neighbours' order.
-        for (j, d2) in neighbours {
+        for &(j, d2) in &neighbours {
             if j == i {
                 continue;
             }
@@ -45,6 +46,7 @@ impl FeatureCloud {
             image[b * RADIAL_BINS + a] += 1.0;
             count += 1;
         }
+        self.scratch = neighbours;
         if count > 0 {
             image.iter_mut().for_each(|v| *v *= 100.0 / count as f32);
         }

@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 
 /// Unit normal of `points` (the eigenvector of the smallest eigenvalue of their covariance;
 /// its sign is arbitrary). +z for fewer than three points or no spread at all.
-pub fn normal_of<'a>(points: impl Iterator<Item = &'a Point3<f64>> + Clone) -> Vector3<f64> {
+pub fn normal_of(points: impl Iterator<Item = Point3<f64>> + Clone) -> Vector3<f64> {
     let count = points.clone().count();
     if count < 3 {
         return Vector3::z();
@@ -139,8 +139,8 @@ mod tests {
                     + Vector3::new(3.0, 1.0, 0.5)
             })
             .collect();
-        let got = normal_of(points.iter());
+        let got = normal_of(points.iter().copied());
         assert!(got.dot(&n).abs() > 1.0 - 1e-12, "{got}");
-        assert_eq!(normal_of(points[..2].iter()), Vector3::z());
+        assert_eq!(normal_of(points[..2].iter().copied()), Vector3::z());
     }
 }

@@ -69,7 +69,7 @@ impl Cloud {
         let index = self.index();
         *index.normals[i].get_or_init(|| {
             let near = index.grid.nearest_n(&self.points[i], NORMAL_NEIGHBOURS);
-            normal_of(near.iter().filter_map(|&(j, _)| self.points.get(j)))
+            normal_of(near.iter().filter_map(|&(j, _)| self.points.get(j).copied()))
         })
     }
 
