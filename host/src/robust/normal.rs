@@ -10,16 +10,22 @@ use nalgebra::{Matrix3, Point3, Vector3};
 
 /// Unit normal of `points` (the eigenvector of the smallest eigenvalue of their covariance;
 /// its sign is arbitrary). +z for fewer than three points or no spread at all.
-pub fn normal_of(points: impl Iterator<Item = Point3<f64>> + Clone) -> Vector3<f64> {
-    let count = points.clone().count();
+///
+/// One pass: sums of the offsets from the first point and of their outer products, the
+/// covariance from those (the offsets span centimetres, so nothing cancels in f64).
+pub fn normal_of(mut points: impl Iterator<Item = Point3<f64>>) -> Vector3<f64> {
+    let Some(origin) = points.next() else { return Vector3::z() };
+    let (mut count, mut sum, mut outer) = (1usize, Vector3::zeros(), Matrix3::zeros());
+    for p in points {
+        let d = p - origin;
+        count += 1;
+        sum += d;
+        outer += d * d.transpose();
+    }
     if count < 3 {
         return Vector3::z();
     }
-    let mean = points.clone().fold(Vector3::zeros(), |s, p| s + p.coords) / count as f64;
-    let cov = points.fold(Matrix3::zeros(), |c, p| {
-        let d = p.coords - mean;
-        c + d * d.transpose()
-    });
+    let cov = outer - sum * sum.transpose() / count as f64;
     smallest_eigenvector(&cov).unwrap_or_else(Vector3::z)
 }
 
