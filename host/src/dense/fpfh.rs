@@ -43,7 +43,7 @@ pub struct FeatureCloud {
     pub(super) spin: Memo<[f32; SPIN_DIM]>,
     /// A neighbour list reused from one descriptor to the next (an allocation per point
     /// showed in the profile).
-    pub(super) scratch: Vec<(usize, f32)>,
+    pub(super) scratch: Vec<Near>,
 }
 
 /// A cloud's points bucketed by a grid's cells, as f32 in the grid's cell order: a radius query
@@ -64,24 +64,30 @@ impl Buckets {
     }
 }
 
+/// One point of a radius search.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Near {
+    /// Index in the cloud.
+    pub index: usize,
+    /// Squared distance to the query, m².
+    pub d2: f32,
+    /// The point (read from the search's own copy, so a caller need not look it up).
+    pub at: Point3<f32>,
+}
+
 /// Points of the cloud within `radius` of `p`, `(index, squared distance)` in the grid's
+/// visiting order (deterministic): [`near_points`] without the coordinates.
+fn near_squared(buckets: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
+    let mut found = Vec::new();
+    near_points(buckets, p, radius, &mut found);
+    found.iter().map(|n| (n.index, n.d2)).collect()
+}
+
+/// Points of the cloud within `radius` of `p` into `found` (cleared first), in the grid's
 /// visiting order (deterministic). Distances are measured in f32 as kiddo's
 /// `SquaredEuclidean` does (`0 + dx² + dy² + dz²`, kept when `≤ radius²`); the grid only
 /// proposes candidates (its cells reach a little farther).
-fn near_squared(buckets: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
-    // A 25 cm ball on 5 cm voxels holds one to three hundred points.
-    let mut found: Vec<(usize, f32)> = Vec::with_capacity(256);
-    near_squared_into(buckets, p, radius, &mut found);
-    found
-}
-
-/// [`near_squared`] into `found` (cleared first), for a caller that reuses one buffer.
-fn near_squared_into(
-    buckets: &Buckets,
-    p: &Point3<f32>,
-    radius: f32,
-    found: &mut Vec<(usize, f32)>,
-) {
+fn near_points(buckets: &Buckets, p: &Point3<f32>, radius: f32, found: &mut Vec<Near>) {
     found.clear();
     let reach = f64::from(radius) * (1.0 + 1e-4);
     let r2 = radius * radius;
@@ -92,7 +98,7 @@ fn near_squared_into(
                 + (p.y - q[1]) * (p.y - q[1])
                 + (p.z - q[2]) * (p.z - q[2]);
             if d2 <= r2 {
-                found.push((j as usize, d2));
+                found.push(Near { index: j as usize, d2, at: q.into() });
             }
         }
     });
@@ -113,7 +119,10 @@ impl FeatureCloud {
         let centroid =
             points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
         let normal_radius = NORMAL_RADIUS_VOXELS * voxel;
-        let grid = Buckets::new(&points, FEATURE_RADIUS_VOXELS * voxel);
+        // Cells a hair wider than the feature radius: a feature query reaches 1.0001 radii
+        // (see `near_squared`), and on cells of exactly one radius that is two cells each way
+        // (125 to walk instead of 27).
+        let grid = Buckets::new(&points, FEATURE_RADIUS_VOXELS * voxel * (1.0 + 2e-4));
         Self {
             normals: Memo::new(points.len()),
             spfh: Memo::new(points.len()),
@@ -133,7 +142,8 @@ impl FeatureCloud {
         if let Some(n) = self.normals.get(i) {
             return n;
         }
-        let near = near_squared(&self.grid, &self.points[i], self.normal_radius);
+        let mut near = Vec::new();
+        near_points(&self.grid, &self.points[i], self.normal_radius, &mut near);
         self.normal_among(i, &near)
     }
 
@@ -142,14 +152,13 @@ impl FeatureCloud {
     /// which is the same at either radius (the same cells, in the same order, each in index
     /// order; a larger radius only adds points): the normal does not depend on which search
     /// asked first.
-    pub(super) fn normal_among(&mut self, i: usize, near: &[(usize, f32)]) -> Vector3<f32> {
+    pub(super) fn normal_among(&mut self, i: usize, near: &[Near]) -> Vector3<f32> {
         if let Some(n) = self.normals.get(i) {
             return n;
         }
         let p = self.points[i];
         let r2 = self.normal_radius * self.normal_radius;
-        let points = &self.points;
-        let within = near.iter().filter(|n| n.1 <= r2).map(|&(j, _)| points[j].cast::<f64>());
+        let within = near.iter().filter(|n| n.d2 <= r2).map(|n| n.at.cast::<f64>());
         let mut n = normal_of(within).cast::<f32>();
         if n.dot(&(self.centroid - p.coords)) < 0.0 {
             n = -n;
@@ -160,8 +169,8 @@ impl FeatureCloud {
 
     /// Points within the feature radius of point `i`, `(index, squared distance)`, in the
     /// search's (deterministic) order, into `found` (cleared first).
-    pub(super) fn feature_neighbours(&self, i: usize, found: &mut Vec<(usize, f32)>) {
-        near_squared_into(&self.grid, &self.points[i], self.feature_radius, found);
+    pub(super) fn feature_neighbours(&self, i: usize, found: &mut Vec<Near>) {
+        near_points(&self.grid, &self.points[i], self.feature_radius, found);
     }
 
     /// The feature radius, metres.

@@ -34,13 +34,12 @@ impl FeatureCloud {
             (RADIAL_BINS as f32 / radius, HEIGHT_BINS as f32 / (2.0 * radius));
         let bin = |x: f32, bins: usize| (x.max(0.0) as usize).min(bins - 1);
         // Whole-count bins: the histogram does not depend on the neighbours' order.
-        for &(j, d2) in &neighbours {
-            if j == i {
+        for near in &neighbours {
+            if near.index == i {
                 continue;
             }
-            let offset = self.points[j] - p;
-            let beta = n.dot(&offset);
-            let alpha = (d2 - beta * beta).max(0.0).sqrt();
+            let beta = n.dot(&(near.at - p));
+            let alpha = (near.d2 - beta * beta).max(0.0).sqrt();
             let a = bin(alpha * per_alpha, RADIAL_BINS);
             let b = bin((beta + radius) * per_beta, HEIGHT_BINS);
             image[b * RADIAL_BINS + a] += 1.0;
