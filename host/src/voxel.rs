@@ -12,8 +12,9 @@ fn cube_keys(points: &[Point3<f32>], voxel: f64) -> Vec<[i64; 3]> {
     points
         .iter()
         .map(|p| {
-            let p = p.cast::<f64>();
-            [0, 1, 2].map(|a| (p[a] / voxel).floor() as i64)
+            // Written out: `[0, 1, 2].map(..)` stayed a call per element.
+            let axis = |v: f32| (f64::from(v) / voxel).floor() as i64;
+            [axis(p.x), axis(p.y), axis(p.z)]
         })
         .collect()
 }

@@ -118,7 +118,11 @@ impl Layout {
             .chunks_exact(self.stride.max(1))
             .take(self.count)
             .map(|record| Vertex {
-                xyz: self.axes.each_ref().map(|axis| float(record, axis)),
+                xyz: [
+                    float(record, &self.axes[0]),
+                    float(record, &self.axes[1]),
+                    float(record, &self.axes[2]),
+                ],
                 instance: self.instance.as_ref().map(|field| integer(record, field)),
             })
             .collect())
