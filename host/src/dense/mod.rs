@@ -126,9 +126,24 @@ pub enum PointFeature {
 impl PointFeature {
     /// The descriptor of cloud point `i`.
     pub(crate) fn describe(self, cloud: &mut FeatureCloud, i: usize) -> Vec<f32> {
+        let mut out = Vec::with_capacity(self.len());
+        self.describe_into(cloud, i, &mut out);
+        out
+    }
+
+    /// Appends the descriptor of cloud point `i` to `out` (no allocation per point).
+    pub(crate) fn describe_into(self, cloud: &mut FeatureCloud, i: usize, out: &mut Vec<f32>) {
         match self {
-            Self::Fpfh => cloud.fpfh(i).to_vec(),
-            Self::Spin => cloud.spin_image(i).to_vec(),
+            Self::Fpfh => out.extend_from_slice(&cloud.fpfh(i)),
+            Self::Spin => out.extend_from_slice(&cloud.spin_image(i)),
+        }
+    }
+
+    /// Descriptor length.
+    pub(crate) fn len(self) -> usize {
+        match self {
+            Self::Fpfh => fpfh::FPFH_DIM,
+            Self::Spin => spin::SPIN_DIM,
         }
     }
 }

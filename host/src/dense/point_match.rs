@@ -39,13 +39,11 @@ fn descriptor_rows(
     indices: &[usize],
     feature: PointFeature,
 ) -> (Vec<f32>, usize) {
-    let mut rows = Vec::new();
-    let mut width = 0;
+    let width = feature.len().next_multiple_of(LANES);
+    let mut rows = Vec::with_capacity(indices.len() * width);
     for &i in indices {
-        let f = feature.describe(cloud, i);
-        width = f.len().next_multiple_of(LANES);
-        rows.extend_from_slice(&f);
-        rows.resize(rows.len() + width - f.len(), 0.0);
+        feature.describe_into(cloud, i, &mut rows);
+        rows.resize(rows.len().next_multiple_of(width), 0.0);
     }
     (rows, width)
 }
