@@ -196,10 +196,21 @@ pub fn register_dense_with(
     let (mut ps, mut qs, mut conf) = (Vec::new(), Vec::new(), Vec::new());
     // Where each node pair's point matches start in `ps` / `qs`.
     let mut groups = Vec::with_capacity(coarse.matches.len() + 1);
+    // A node in several matches (mutual top-3) is sampled once.
+    let mut samples: [std::collections::BTreeMap<u16, Vec<usize>>; 2] = Default::default();
     for m in &coarse.matches {
         groups.push(ps.len());
-        let a = node_samples(&own[&m.src_id], &clouds[0]);
-        let b = received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]));
+        let [own_samples, ref_samples] = &mut samples;
+        let a = own_samples
+            .entry(m.src_id)
+            .or_insert_with(|| node_samples(&own[&m.src_id], &clouds[0]))
+            .clone();
+        let b = ref_samples
+            .entry(m.ref_id)
+            .or_insert_with(|| {
+                received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]))
+            })
+            .clone();
         for (i, j, c) in match_points(&mut clouds, &a, &b, &mut scores, feature) {
             ps.push(clouds[0].points[i]);
             qs.push(clouds[1].points[j]);
