@@ -52,12 +52,25 @@ fn runs<K: Ord + Copy>(keys: impl Iterator<Item = K>) -> (Vec<u32>, Vec<usize>) 
     (keyed.iter().map(|&(_, i)| i).collect(), starts)
 }
 
+/// [`runs`] of packed keys by a stable radix sort (`radsort`): the same order as sorting
+/// `(key, index)` pairs, in a few passes over the bytes instead of comparisons (the sort was
+/// most of every voxelisation).
+fn runs_packed(codes: &[u64]) -> (Vec<u32>, Vec<usize>) {
+    let mut order: Vec<u32> = (0..codes.len() as u32).collect();
+    radsort::sort_by_key(&mut order, |&i| codes[i as usize]);
+    let mut starts: Vec<usize> = (0..order.len())
+        .filter(|&k| k == 0 || codes[order[k - 1] as usize] != codes[order[k] as usize])
+        .collect();
+    starts.push(order.len());
+    (order, starts)
+}
+
 /// [`runs`] of the points' cubes: cubes in key order, each cube's points in input order. A
-/// packed key sorts the same way at a third of the cost.
+/// packed key sorts the same way at a fraction of the cost.
 fn by_cube(points: &[Point3<f32>], voxel: f64) -> (Vec<u32>, Vec<usize>) {
     let keys = cube_keys(points, voxel);
     match packed(&keys) {
-        Some(codes) => runs(codes.into_iter()),
+        Some(codes) => runs_packed(&codes),
         None => runs(keys.into_iter()),
     }
 }
@@ -84,7 +97,7 @@ pub fn voxel_count(points: &[Point3<f32>], voxel: f64) -> usize {
     let keys = cube_keys(points, voxel);
     match packed(&keys) {
         Some(mut codes) => {
-            codes.sort_unstable();
+            radsort::sort(&mut codes);
             codes.dedup();
             codes.len()
         }
