@@ -133,13 +133,22 @@ impl Grid {
     }
 
     /// The `k` points nearest to `p`, `(index, squared distance)` nearest first (ties: the lower
-    /// index); fewer when the cloud has fewer. Searches a ball of one cell, doubled until it
-    /// holds `k` points or covers the grid: every point outside the ball is farther than all
-    /// inside, so the answer is exact.
+    /// index); fewer when the cloud has fewer. Searches a ball of two thirds of a cell (two
+    /// voxels on the clouds' three-voxel cells: about a dozen points of a surface, enough for
+    /// a normal's ten, with half the candidates of a whole cell), doubled until it holds `k`
+    /// points or covers the grid: every point outside the ball is farther than all inside, so
+    /// the answer is exact.
     pub fn nearest_n(&self, p: &Point3<f64>, k: usize) -> Vec<(usize, f64)> {
         let q = [p.x, p.y, p.z];
-        let span = self.dims.iter().copied().max().unwrap_or(1) as f64 * self.cell;
-        let mut radius = self.cell;
+        // A ball this large holds the whole grid, wherever `p` is (inside it or not).
+        let covering = (0..3)
+            .map(|a| {
+                let (lo, hi) = (self.origin[a], self.origin[a] + self.dims[a] as f64 * self.cell);
+                (q[a] - lo).abs().max((q[a] - hi).abs()).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt();
+        let mut radius = self.cell * 2.0 / 3.0;
         loop {
             let mut found: Vec<(usize, f64)> = Vec::new();
             let r2 = radius * radius;
@@ -150,7 +159,7 @@ impl Grid {
                 }
                 bound
             });
-            if found.len() >= k || radius > 2.0 * span {
+            if found.len() >= k || radius >= covering || covering.is_nan() {
                 let order =
                     |a: &(usize, f64), b: &(usize, f64)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
                 // A total order: the k smallest are the same whichever way they are found.
