@@ -41,37 +41,32 @@ fn packed(keys: &[[i64; 3]]) -> Option<Vec<u64>> {
     })
 }
 
-/// Input indices sorted by key, equal keys in input order, and where each key's run starts
-/// in that order (with the length appended).
-fn runs<K: Ord + Copy>(keys: impl Iterator<Item = K>) -> (Vec<u32>, Vec<usize>) {
-    let mut keyed: Vec<(K, u32)> = keys.zip(0u32..).collect();
-    keyed.sort_unstable();
+/// `order` (input indices already sorted by key, equal keys in input order) with where each
+/// key's run starts in it (the length appended).
+fn runs<K: PartialEq>(keys: &[K], order: Vec<u32>) -> (Vec<u32>, Vec<usize>) {
+    let key = |k: usize| &keys[order[k] as usize];
     let mut starts: Vec<usize> =
-        (0..keyed.len()).filter(|&i| i == 0 || keyed[i - 1].0 != keyed[i].0).collect();
-    starts.push(keyed.len());
-    (keyed.iter().map(|&(_, i)| i).collect(), starts)
-}
-
-/// [`runs`] of packed keys by a stable radix sort (`radsort`): the same order as sorting
-/// `(key, index)` pairs, in a few passes over the bytes instead of comparisons (the sort was
-/// most of every voxelisation).
-fn runs_packed(codes: &[u64]) -> (Vec<u32>, Vec<usize>) {
-    let mut order: Vec<u32> = (0..codes.len() as u32).collect();
-    radsort::sort_by_key(&mut order, |&i| codes[i as usize]);
-    let mut starts: Vec<usize> = (0..order.len())
-        .filter(|&k| k == 0 || codes[order[k - 1] as usize] != codes[order[k] as usize])
-        .collect();
+        (0..order.len()).filter(|&k| k == 0 || key(k - 1) != key(k)).collect();
     starts.push(order.len());
     (order, starts)
 }
 
-/// [`runs`] of the points' cubes: cubes in key order, each cube's points in input order. A
-/// packed key sorts the same way at a fraction of the cost.
+/// [`runs`] of the points' cubes: cubes in key order, each cube's points in input order. Both
+/// sorts are stable, so equal keys keep input order. Packed keys go through `radsort`'s radix
+/// sort (a few passes over the bytes; a comparison sort was most of every voxelisation); a
+/// cloud too wide to pack sorts the keys themselves.
 fn by_cube(points: &[Point3<f32>], voxel: f64) -> (Vec<u32>, Vec<usize>) {
     let keys = cube_keys(points, voxel);
+    let mut order: Vec<u32> = (0..points.len() as u32).collect();
     match packed(&keys) {
-        Some(codes) => runs_packed(&codes),
-        None => runs(keys.into_iter()),
+        Some(codes) => {
+            radsort::sort_by_key(&mut order, |&i| codes[i as usize]);
+            runs(&codes, order)
+        }
+        None => {
+            order.sort_by_key(|&i| keys[i as usize]);
+            runs(&keys, order)
+        }
     }
 }
 

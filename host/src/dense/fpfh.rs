@@ -75,14 +75,6 @@ pub(super) struct Near {
     pub at: Point3<f32>,
 }
 
-/// Points of the cloud within `radius` of `p`, `(index, squared distance)` in the grid's
-/// visiting order (deterministic): [`near_points`] without the coordinates.
-fn near_squared(buckets: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
-    let mut found = Vec::new();
-    near_points(buckets, p, radius, &mut found);
-    found.iter().map(|n| (n.index, n.d2)).collect()
-}
-
 /// Points of the cloud within `radius` of `p` into `found` (cleared first), in the grid's
 /// visiting order (deterministic). Distances are measured in f32 as kiddo's
 /// `SquaredEuclidean` does (`0 + dx² + dy² + dz²`, kept when `≤ radius²`); the grid only
@@ -104,11 +96,12 @@ fn near_points(buckets: &Buckets, p: &Point3<f32>, radius: f32, found: &mut Vec<
     });
 }
 
-/// [`near_squared`] as `(index, distance)` by index.
+/// [`near_points`] as `(index, distance)` by index.
 fn near(grid: &Buckets, p: &Point3<f32>, radius: f32) -> Vec<(usize, f32)> {
-    let mut found = near_squared(grid, p, radius);
+    let mut found = Vec::new();
+    near_points(grid, p, radius, &mut found);
+    let mut found: Vec<(usize, f32)> = found.iter().map(|n| (n.index, n.d2.sqrt())).collect();
     found.sort_unstable_by_key(|&(i, _)| i);
-    found.iter_mut().for_each(|n| n.1 = n.1.sqrt());
     found
 }
 
@@ -120,7 +113,7 @@ impl FeatureCloud {
             points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / points.len().max(1) as f32;
         let normal_radius = NORMAL_RADIUS_VOXELS * voxel;
         // Cells a hair wider than the feature radius: a feature query reaches 1.0001 radii
-        // (see `near_squared`), and on cells of exactly one radius that is two cells each way
+        // (see `near_points`), and on cells of exactly one radius that is two cells each way
         // (125 to walk instead of 27).
         let grid = Buckets::new(&points, FEATURE_RADIUS_VOXELS * voxel * (1.0 + 2e-4));
         Self {
@@ -167,8 +160,8 @@ impl FeatureCloud {
         n
     }
 
-    /// Points within the feature radius of point `i`, `(index, squared distance)`, in the
-    /// search's (deterministic) order, into `found` (cleared first).
+    /// Points within the feature radius of point `i`, in the search's (deterministic) order,
+    /// into `found` (cleared first).
     pub(super) fn feature_neighbours(&self, i: usize, found: &mut Vec<Near>) {
         near_points(&self.grid, &self.points[i], self.feature_radius, found);
     }

@@ -203,15 +203,11 @@ pub fn register_dense_with(
         let [own_samples, ref_samples] = &mut samples;
         let a = own_samples
             .entry(m.src_id)
-            .or_insert_with(|| node_samples(&own[&m.src_id], &clouds[0]))
-            .clone();
-        let b = ref_samples
-            .entry(m.ref_id)
-            .or_insert_with(|| {
-                received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]))
-            })
-            .clone();
-        for (i, j, c) in match_points(&mut clouds, &a, &b, &mut scores, feature) {
+            .or_insert_with(|| node_samples(&own[&m.src_id], &clouds[0]));
+        let b = ref_samples.entry(m.ref_id).or_insert_with(|| {
+            received.get(&m.ref_id).map_or_else(Vec::new, |p| node_samples(p, &clouds[1]))
+        });
+        for (i, j, c) in match_points(&mut clouds, a, b, &mut scores, feature) {
             ps.push(clouds[0].points[i]);
             qs.push(clouds[1].points[j]);
             conf.push(c * m.confidence);

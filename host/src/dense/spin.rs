@@ -29,7 +29,7 @@ impl FeatureCloud {
         let mut image = [0f32; SPIN_DIM];
         let mut count = 0usize;
         // Bins by multiplying with the bins per metre (no division or distance square root
-        // per neighbour: they were most of the descriptor's time).
+        // per neighbour).
         let (per_alpha, per_beta) =
             (RADIAL_BINS as f32 / radius, HEIGHT_BINS as f32 / (2.0 * radius));
         let bin = |x: f32, bins: usize| (x.max(0.0) as usize).min(bins - 1);

@@ -174,25 +174,10 @@ impl Grid {
         }
     }
 
-    /// Calls `visit` with the index and coordinates of every point in the cells that come
-    /// within `radius` of `p`: a superset of the points within `radius`, for a caller that
-    /// measures (and so rounds) distances its own way. The coordinates are read from the
-    /// cell's own contiguous copy (no lookup in the caller's cloud).
-    pub fn visit_near(
-        &self,
-        p: &Point3<f64>,
-        radius: f64,
-        mut visit: impl FnMut(usize, &[f64; 3]),
-    ) {
-        self.scan(p, radius, |i, r, bound| {
-            visit(i as usize, r);
-            bound
-        });
-    }
-
-    /// The ranges of [`Self::order`] positions of the cells that come within `radius` of `p`
-    /// (a superset of the points within `radius`), in the same cell order as
-    /// [`Self::visit_near`], for a caller that keeps its own copy of the points in that order.
+    /// The ranges of [`Self::order`] positions of the cells that come within `radius` of `p`:
+    /// a superset of the points within `radius`, in a fixed cell order (the query's own cell
+    /// first), for a caller that keeps its own copy of the points in that order and measures
+    /// (and so rounds) distances its own way.
     pub fn cells_near(&self, p: &Point3<f64>, radius: f64, mut visit: impl FnMut(Range<usize>)) {
         self.scan_cells(p, radius, |cell, bound| {
             visit(cell);
@@ -372,8 +357,9 @@ mod tests {
             .collect();
         let grid = Grid::new(&points, 0.1);
         let q = Point3::new(0.5, 0.5, 0.5);
+        let order: Vec<usize> = grid.order().collect();
         let mut seen = Vec::new();
-        grid.visit_near(&q, 0.25, |i, _| seen.push(i));
+        grid.cells_near(&q, 0.25, |cell| seen.extend(&order[cell]));
         let within = (0..points.len()).filter(|&i| (points[i] - q).norm() <= 0.25);
         assert!(within.clone().count() > 10);
         assert!(within.into_iter().all(|i| seen.contains(&i)));
