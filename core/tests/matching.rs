@@ -75,6 +75,22 @@ fn sinkhorn_refuses_what_does_not_fit() {
 }
 
 #[test]
+fn sinkhorn_assignment_takes_the_log_domain_beyond_the_linear_span() {
+    // Scores 40 apart: exp(S − max) would underflow towards e^−40; the log domain decides.
+    let mut m: ScoreMatrix<4, 4> =
+        matrix(&[&[-20.0, 20.0, -20.0], &[20.0, -20.0, -20.0], &[-20.0, -20.0, -20.0]]);
+    let mut log = m.clone();
+    sinkhorn_assignment(&mut m, &SinkhornConfig { dustbin_score: 0.0, iterations: 50 }).unwrap();
+    log_sinkhorn(&mut log, &SinkhornConfig { dustbin_score: 0.0, iterations: 50 }).unwrap();
+    for r in 0..3 {
+        for c in 0..3 {
+            assert_eq!(m.get(r, c).unwrap(), sgreg_core::math::exp(log.get(r, c).unwrap()));
+        }
+    }
+    assert!(m.get(0, 1).unwrap() > 0.98 && m.get(1, 0).unwrap() > 0.98, "{m:?}");
+}
+
+#[test]
 fn sinkhorn_finds_a_clear_assignment_and_sends_the_rest_to_the_dustbin() {
     // Rows 0 and 1 match columns 1 and 0; row 2 has no partner.
     let mut m: ScoreMatrix<4, 4> =
@@ -108,6 +124,32 @@ proptest! {
             let sum: f32 = (0..=m).map(|r| scores.get(r, c).unwrap().exp()).sum();
             let target = if c < n { 1.0 } else { m as f32 };
             prop_assert!((sum - target).abs() < 2e-3 * target, "column {} sums to {} not {}", c, sum, target);
+        }
+    }
+
+    /// The scaling on exp(S) (spans up to LINEAR_SPAN) and the log domain (wider spans, or
+    /// forced here by a dustbin far outside the scores' range) agree to rounding.
+    #[test]
+    fn sinkhorn_assignment_agrees_with_the_log_domain(
+        m in 1usize..40, n in 1usize..40, seed in any::<u32>(), scale in 0.5f32..5.0,
+        iterations in 1usize..12,
+    ) {
+        let mut scores: ScoreMatrix<41, 41> = ScoreMatrix::zeros(m, n).unwrap();
+        scores.fill_with(|r, c| {
+            let h = (r as u32).wrapping_mul(2654435761) ^ (c as u32).wrapping_mul(40503) ^ seed;
+            ((h % 1000) as f32 / 500.0 - 1.0) * scale
+        });
+        let config = SinkhornConfig { dustbin_score: 1.0, iterations };
+        let mut linear = scores.clone();
+        sinkhorn_assignment(&mut linear, &config).unwrap();
+        let mut log = scores.clone();
+        log_sinkhorn(&mut log, &config).unwrap();
+        prop_assert_eq!((linear.rows(), linear.cols()), (m, n));
+        for r in 0..m {
+            for c in 0..n {
+                let (a, b) = (linear.get(r, c).unwrap(), log.get(r, c).unwrap().exp());
+                prop_assert!((a - b).abs() <= 1e-5 + 1e-4 * b, "({}, {}): {} vs {}", r, c, a, b);
+            }
         }
     }
 

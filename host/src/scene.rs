@@ -105,15 +105,27 @@ impl Scene {
 
     /// Number of points of every node, by node position.
     pub fn point_counts(&self) -> Vec<usize> {
-        let index: std::collections::HashMap<u16, usize> =
-            self.nodes.iter().enumerate().map(|(i, n)| (n.id, i)).collect();
         let mut counts = vec![0; self.nodes.len()];
-        for id in &self.instances {
-            if let Some(&i) = index.get(id) {
-                counts[i] += 1;
+        for i in self.owners() {
+            if let Some(count) = counts.get_mut(i) {
+                *count += 1;
             }
         }
         counts
+    }
+
+    /// The position in `nodes` of each point's node (`usize::MAX` for a point of no node), by
+    /// a table over all u16 ids (a hash lookup per point cost about a millisecond per scene).
+    /// When two nodes share an id, the later one owns the points.
+    fn owners(&self) -> impl Iterator<Item = usize> + '_ {
+        let mut position = vec![u32::MAX; usize::from(u16::MAX) + 1];
+        for (i, n) in self.nodes.iter().enumerate() {
+            position[usize::from(n.id)] = i as u32;
+        }
+        self.instances.iter().map(move |&id| match position[usize::from(id)] {
+            u32::MAX => usize::MAX,
+            i => i as usize,
+        })
     }
 
     /// The core graph of this scene with at most `N` nodes, labels mapped through `vocabulary`.
@@ -162,10 +174,8 @@ impl Scene {
     /// Covariance of each node's points about their mean (`None` under 4 points). Two passes
     /// (mean, then centred outer products) so the diagonal never goes negative by cancellation.
     pub fn covariances(&self) -> Vec<Option<Matrix3<f32>>> {
-        let index: std::collections::HashMap<u16, usize> =
-            self.nodes.iter().enumerate().map(|(i, n)| (n.id, i)).collect();
         let owners: Vec<Option<usize>> =
-            self.instances.iter().map(|id| index.get(id).copied()).collect();
+            self.owners().map(|i| (i != usize::MAX).then_some(i)).collect();
         let mut counts = vec![0usize; self.nodes.len()];
         let mut means = vec![Vector3::<f64>::zeros(); self.nodes.len()];
         for (p, owner) in self.points.iter().zip(&owners) {

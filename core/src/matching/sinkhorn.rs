@@ -74,17 +74,137 @@ pub fn log_sinkhorn<const R: usize, const C: usize>(
     Ok(())
 }
 
+/// Largest score span (`max − min` over the block and the dustbin score) for which
+/// [`sinkhorn_assignment`] iterates on `K = exp(S − max S)` instead of in the log domain. Every
+/// entry of `K` is then at least `e^−24`, and the row and column scalings stay within
+/// `e^±(2·24 + ln 257²)`, far inside the f32 range.
+pub const LINEAR_SPAN: f32 = 24.0;
+
 /// Sinkhorn, then `exp`, then the dustbin cut off: the `m × n` block holds match probabilities
 /// in [0, 1], ready for [`super::mutual_top_k`].
+///
+/// The iterations are those of [`log_sinkhorn`]. When the scores span at most [`LINEAR_SPAN`]
+/// they are evaluated as the classical scaling `a = μ / K b`, `b = ν / Kᵀ a` on
+/// `K = exp(S − max S)`: one exponential per entry in all instead of one per entry and half
+/// iteration, the same fixed point, and results that differ from the log domain's only by
+/// rounding. Wider spans (where `K` would underflow), and zero iterations, run in the log
+/// domain.
 pub fn sinkhorn_assignment<const R: usize, const C: usize>(
     scores: &mut ScoreMatrix<R, C>,
     config: &SinkhornConfig,
 ) -> Result<(), MatrixError> {
     let (m, n) = (scores.rows(), scores.cols());
-    log_sinkhorn(scores, config)?;
+    let span = score_range(scores, config.dustbin_score);
+    match span {
+        Some((lo, hi)) if config.iterations > 0 && hi - lo <= LINEAR_SPAN => {
+            linear_sinkhorn(scores, config, hi)?;
+        }
+        _ => {
+            log_sinkhorn(scores, config)?;
+            scores.map_in_place(exp);
+        }
+    }
     scores.truncate(m, n);
-    scores.map_in_place(exp);
     Ok(())
+}
+
+/// `(min, max)` over the active block and the dustbin score; `None` when anything is not finite.
+/// In fixed lanes with plain comparisons, so the loop vectorises (`f32::min` does not).
+fn score_range<const R: usize, const C: usize>(
+    scores: &ScoreMatrix<R, C>,
+    dustbin: f32,
+) -> Option<(f32, f32)> {
+    const LANES: usize = 8;
+    let (mut lo, mut hi) = ([dustbin; LANES], [dustbin; LANES]);
+    // `v · 0` is NaN exactly when `v` is infinite or NaN; the sum keeps any NaN.
+    let mut probe = [0.0f32; LANES];
+    let mut take = |i: usize, v: f32| {
+        lo[i] = if v < lo[i] { v } else { lo[i] };
+        hi[i] = if v > hi[i] { v } else { hi[i] };
+        probe[i] += v * 0.0;
+    };
+    for row in scores.active_rows() {
+        let (chunks, rest) = row.as_chunks::<LANES>();
+        for chunk in chunks {
+            for (i, &v) in chunk.iter().enumerate() {
+                take(i, v);
+            }
+        }
+        for (i, &v) in rest.iter().enumerate() {
+            take(i, v);
+        }
+    }
+    let finite = dustbin.is_finite() && probe.iter().all(|p| !p.is_nan());
+    let lo = lo.iter().fold(dustbin, |a, &b| if b < a { b } else { a });
+    let hi = hi.iter().fold(dustbin, |a, &b| if b > a { b } else { a });
+    finite.then_some((lo, hi))
+}
+
+/// [`log_sinkhorn`]'s iterations on `K = exp(S − max S)`, leaving `P` (not `log P`) in the
+/// `(m+1) × (n+1)` block. The marginals are not divided by `m + n` here: the scaling is
+/// invariant to it, and the log domain multiplies it back at the end.
+/// `max` is the largest score (dustbin included); every score is finite.
+fn linear_sinkhorn<const R: usize, const C: usize>(
+    scores: &mut ScoreMatrix<R, C>,
+    config: &SinkhornConfig,
+    max: f32,
+) -> Result<(), MatrixError> {
+    let (m, n) = (scores.rows(), scores.cols());
+    if m == 0 || n == 0 {
+        return Err(MatrixError::Empty);
+    }
+    scores.grow(m + 1, n + 1)?;
+    for r in 0..m {
+        scores.set(r, n, config.dustbin_score);
+    }
+    scores.row_mut(m).iter_mut().for_each(|v| *v = config.dustbin_score);
+    scores.map_in_place(|s| exp(s - max));
+
+    // Marginals: 1 per real row and column, n for the dustbin row, m for the dustbin column.
+    let mu = |r: usize| if r < m { 1.0 } else { n as f32 };
+    let nu = |c: usize| if c < n { 1.0 } else { m as f32 };
+    let mut a = [0.0f32; R];
+    let mut b = [1.0f32; C];
+    let mut col_sum = [0.0f32; C];
+    for _ in 0..config.iterations {
+        for (r, a_r) in a.iter_mut().enumerate().take(m + 1) {
+            *a_r = mu(r) / dot(scores.row(r), &b[..=n]);
+        }
+        col_sum[..=n].iter_mut().for_each(|s| *s = 0.0);
+        for (row, &a_r) in scores.active_rows().zip(&a) {
+            for (s, &k) in col_sum.iter_mut().zip(row) {
+                *s += k * a_r;
+            }
+        }
+        for (c, (b_c, &s)) in b.iter_mut().zip(&col_sum).enumerate().take(n + 1) {
+            *b_c = nu(c) / s;
+        }
+    }
+    for (r, &a_r) in a.iter().enumerate().take(m + 1) {
+        for (value, &b_c) in scores.row_mut(r).iter_mut().zip(&b[..=n]) {
+            *value *= a_r * b_c;
+        }
+    }
+    Ok(())
+}
+
+/// `Σ row_j · weight_j` in fixed partial sums (vectorises, same bits on every platform).
+fn dot(row: &[f32], weight: &[f32]) -> f32 {
+    const LANES: usize = 8;
+    let mut lanes = [0.0f32; LANES];
+    let n = row.len().min(weight.len());
+    let ((r_chunks, r_rest), (w_chunks, w_rest)) =
+        (row[..n].as_chunks::<LANES>(), weight[..n].as_chunks::<LANES>());
+    for (r, w) in r_chunks.iter().zip(w_chunks) {
+        for i in 0..LANES {
+            lanes[i] += r[i] * w[i];
+        }
+    }
+    for ((lane, x), y) in lanes.iter_mut().zip(r_rest).zip(w_rest) {
+        *lane += x * y;
+    }
+    let [p, q, r, s, t, u, v, w] = lanes;
+    ((p + q) + (r + s)) + ((t + u) + (v + w))
 }
 
 /// `log Σ_j exp(row_j + offset_j)`.

@@ -86,6 +86,10 @@ pub fn mutual_top_k_into<const R: usize, const C: usize, const M: usize>(
     for (i, row) in assignment.active_rows().enumerate() {
         let mut best: heapless::Vec<(f32, usize), MAX_K> = heapless::Vec::new();
         for (j, &value) in row.iter().enumerate() {
+            // Most values are below the k-th best kept: one comparison settles them.
+            if best.len() == k && best.last().is_some_and(|&(b, _)| value <= b) {
+                continue;
+            }
             let at = best.iter().position(|&(b, _)| value > b).unwrap_or(best.len());
             if at < k {
                 if best.len() == k {
@@ -95,7 +99,7 @@ pub fn mutual_top_k_into<const R: usize, const C: usize, const M: usize>(
             }
         }
         for &(value, j) in &best {
-            if value > threshold && rank_in_column(assignment, i, j) < k {
+            if value > threshold && in_column_top_k(assignment, i, j, k) {
                 let m = Match { src: i as u16, reference: j as u16, confidence: value };
                 matches.push(m).map_err(|_| TopKError::CapacityExceeded { capacity: M })?;
             }
@@ -104,15 +108,23 @@ pub fn mutual_top_k_into<const R: usize, const C: usize, const M: usize>(
     Ok(())
 }
 
-/// How many rows beat row `i` in column `j` (higher value, or equal value and lower index).
-fn rank_in_column<const R: usize, const C: usize>(
+/// True when fewer than `k` rows beat row `i` in column `j` (higher value, or equal value and
+/// lower index); the column scan stops at the `k`-th.
+fn in_column_top_k<const R: usize, const C: usize>(
     m: &ScoreMatrix<R, C>,
     i: usize,
     j: usize,
-) -> usize {
+    k: usize,
+) -> bool {
     let value = m.row(i)[j];
-    m.active_rows()
-        .enumerate()
-        .filter(|&(r, row)| row[j] > value || (row[j] == value && r < i))
-        .count()
+    let mut beaten = 0;
+    for (r, row) in m.active_rows().enumerate() {
+        if row[j] > value || (row[j] == value && r < i) {
+            beaten += 1;
+            if beaten == k {
+                return false;
+            }
+        }
+    }
+    true
 }

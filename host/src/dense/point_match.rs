@@ -4,6 +4,7 @@
 
 use nalgebra::Point3;
 use sgreg_core::matching::{Match, ScoreMatrix, SinkhornConfig, mutual_top_k, sinkhorn_assignment};
+use wide::{i16x8, i32x4};
 
 use super::fpfh::FeatureCloud;
 use super::{
@@ -16,9 +17,15 @@ use crate::voxel::voxel_downsample;
 /// Score matrix of one node pair, dustbin row and column included.
 pub(super) type PointScores = ScoreMatrix<{ POINTS_PER_NODE + 1 }, { POINTS_PER_NODE + 1 }>;
 
-/// Independent partial sums of a squared distance (descriptors are zero-padded to a multiple),
-/// so the compiler can keep them in vector registers.
-const LANES: usize = 8;
+/// Descriptor quantisation steps per unit. The histograms (spin images, and each of FPFH's
+/// three angle blocks) are non-negative and sum to 100, so a squared norm is at most
+/// 3 · (100 · QUANTUM)² = 4.9 · 10⁸ and `‖a‖² + ‖b‖²` fits an i32; a step of 1/128 is far
+/// below the differences that rank matches.
+const QUANTUM: f32 = 128.0;
+/// Descriptor row width: every descriptor zero-padded to the longest (spin images, 48).
+const ROW: usize = 48;
+const _: () =
+    assert!(super::spin::SPIN_DIM <= ROW && super::fpfh::FPFH_DIM <= ROW && ROW.is_multiple_of(8));
 
 /// Up to [`POINTS_PER_NODE`] cloud indices of one node's `points`: voxelised, then an even
 /// stride through them, each mapped to the nearest cloud point (duplicates dropped).
@@ -32,32 +39,72 @@ pub(super) fn node_samples(points: &[Point3<f32>], cloud: &FeatureCloud) -> Vec<
     idx
 }
 
-/// The descriptors of cloud points `indices`, one row each, zero-padded to a multiple of
-/// [`LANES`]; returns the rows and the row width.
-fn descriptor_rows(
-    cloud: &mut FeatureCloud,
-    indices: &[usize],
-    feature: PointFeature,
-) -> (Vec<f32>, usize) {
-    let width = feature.len().next_multiple_of(LANES);
-    let mut rows = Vec::with_capacity(indices.len() * width);
-    for &i in indices {
-        feature.describe_into(cloud, i, &mut rows);
-        rows.resize(rows.len().next_multiple_of(width), 0.0);
-    }
-    (rows, width)
+/// The descriptors of cloud points `indices`, zero-padded to [`ROW`], in steps of
+/// `1 / QUANTUM`.
+fn descriptor_rows(cloud: &mut FeatureCloud, indices: &[usize], feature: PointFeature) -> Vec<Row> {
+    let mut descriptor = Vec::with_capacity(ROW);
+    indices
+        .iter()
+        .map(|&i| {
+            descriptor.clear();
+            feature.describe_into(cloud, i, &mut descriptor);
+            let mut values = [0i16; ROW];
+            for (q, v) in values.iter_mut().zip(&descriptor) {
+                *q = quantise(*v);
+            }
+            std::array::from_fn(|k| i16x8::from(&values[8 * k..8 * k + 8]))
+        })
+        .collect()
 }
 
-/// `‖a − b‖²` of two rows of equal, [`LANES`]-multiple length.
-fn squared_distance(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0f32; LANES];
-    for (x, y) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)) {
-        for l in 0..LANES {
-            let d = x[l] - y[l];
-            acc[l] += d * d;
+/// A histogram value (0–100) in steps of `1 / QUANTUM`, saturating at the i16 range.
+fn quantise(value: f32) -> i16 {
+    (value * QUANTUM).round().clamp(f32::from(i16::MIN), f32::from(i16::MAX)) as i16
+}
+
+/// One quantised descriptor: [`ROW`] values in 16-bit lanes.
+type Row = [i16x8; ROW / 8];
+
+/// `a · b` of two quantised descriptor rows, in units of `1 / QUANTUM²`: 16-bit multiply-adds
+/// (`pmaddwd` on x86-64), an exact integer sum, the same on every platform and vector width.
+/// `wide` rather than the compiler's vectoriser, which turned this loop into 32-bit multiplies.
+fn dot(a: &Row, b: &Row) -> i32 {
+    let mut acc = i32x4::ZERO;
+    for (x, y) in a.iter().zip(b) {
+        acc += x.dot(*y);
+    }
+    acc.reduce_add()
+}
+
+/// Descriptor distances `‖a_r − b_c‖` of every row of `fs` against every row of `fr`
+/// (row-major, `fr`'s rows along a row), in descriptor units. The squared distance is
+/// `‖a‖² + ‖b‖² − 2 a·b` in integers, so exactly `Σ (a_i − b_i)²` at a third of the work.
+fn distance_matrix(fs: &[Row], fr: &[Row]) -> Vec<f32> {
+    let norms: Vec<i32> = fr.iter().map(|b| dot(b, b)).collect();
+    let mut d = Vec::with_capacity(fs.len() * fr.len());
+    for a in fs {
+        let norm = dot(a, a);
+        d.extend(fr.iter().zip(&norms).map(|(b, nb)| (norm + nb - 2 * dot(a, b)) as f32));
+    }
+    // A separate pass, so the square roots vectorise.
+    d.iter_mut().for_each(|x| *x = x.sqrt() / QUANTUM);
+    d
+}
+
+/// `Σ f(x)` over `values` in eight fixed partial sums (a sequential f32 sum cannot vectorise,
+/// and its chain of dependent additions took a tenth of the point matching).
+fn lane_sum(values: &[f32], f: impl Fn(f32) -> f32) -> f32 {
+    let mut lanes = [0f32; 8];
+    let (chunks, rest) = values.as_chunks::<8>();
+    for chunk in chunks {
+        for (lane, &x) in lanes.iter_mut().zip(chunk) {
+            *lane += f(x);
         }
     }
-    acc.iter().sum()
+    for (lane, &x) in lanes.iter_mut().zip(rest) {
+        *lane += f(x);
+    }
+    lanes.iter().sum()
 }
 
 /// Point matches of one node pair: `(src cloud index, ref cloud index, confidence)`.
@@ -71,20 +118,19 @@ pub(super) fn match_points(
     if src.is_empty() || reference.is_empty() {
         return Vec::new();
     }
-    let (fs, width) = descriptor_rows(&mut clouds[0], src, feature);
-    let (fr, _) = descriptor_rows(&mut clouds[1], reference, feature);
+    let fs = descriptor_rows(&mut clouds[0], src, feature);
+    let fr = descriptor_rows(&mut clouds[1], reference, feature);
     if scores.resize(src.len(), reference.len()).is_err() {
         return Vec::new();
     }
-    let d: Vec<f32> = fs
-        .chunks_exact(width)
-        .flat_map(|a| fr.chunks_exact(width).map(|b| squared_distance(a, b).sqrt()))
-        .collect();
-    let mean = d.iter().sum::<f32>() / d.len() as f32;
-    let sd = (d.iter().map(|x| (x - mean) * (x - mean)).sum::<f32>() / d.len() as f32).sqrt();
-    let sd = sd.max(1e-3);
-    let cols = reference.len();
-    scores.fill_with(|r, c| DESCRIPTOR_GAIN * (mean - d[r * cols + c]) / sd);
+    let d = distance_matrix(&fs, &fr);
+    let mean = lane_sum(&d, |x| x) / d.len() as f32;
+    let sd = (lane_sum(&d, |x| (x - mean) * (x - mean)) / d.len() as f32).sqrt().max(1e-3);
+    for (r, distances) in d.chunks_exact(reference.len()).enumerate() {
+        for (score, x) in scores.row_mut(r).iter_mut().zip(distances) {
+            *score = DESCRIPTOR_GAIN * (mean - x) / sd;
+        }
+    }
     let config =
         SinkhornConfig { iterations: POINT_SINKHORN_ITERATIONS, ..SinkhornConfig::default() };
     if sinkhorn_assignment(scores, &config).is_err() {
@@ -101,4 +147,42 @@ pub(super) fn match_points(
                 .collect()
         })
         .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(values: &[f32]) -> Row {
+        let mut q = [0i16; ROW];
+        for (q, v) in q.iter_mut().zip(values) {
+            *q = quantise(*v);
+        }
+        std::array::from_fn(|k| i16x8::from(&q[8 * k..8 * k + 8]))
+    }
+
+    #[test]
+    fn distances_are_those_of_the_quantised_histograms() {
+        // Histograms summing to 100, one concentrated (the largest norms), one spread out.
+        let mut concentrated = [0f32; ROW];
+        concentrated[0] = 100.0;
+        let mut other = [0f32; ROW];
+        other[ROW - 1] = 100.0;
+        let spread: Vec<f32> =
+            (0..ROW).map(|i| 100.0 / ROW as f32 + (i % 3) as f32 * 0.01).collect();
+        let rows = [concentrated.to_vec(), other.to_vec(), spread];
+        let quantised: Vec<Row> = rows.iter().map(|r| row(r)).collect();
+        let d = distance_matrix(&quantised, &quantised);
+        for (i, a) in rows.iter().enumerate() {
+            for (j, b) in rows.iter().enumerate() {
+                let exact: f32 =
+                    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
+                let got = d[i * rows.len() + j];
+                assert!((got - exact).abs() < 0.05, "({i}, {j}): {got} vs {exact}");
+            }
+        }
+        // The two one-bin histograms: √(100² + 100²), exactly representable steps.
+        assert_eq!(d[1], (2.0f32 * 100.0 * 100.0 * QUANTUM * QUANTUM).sqrt() / QUANTUM);
+        assert_eq!(d[0], 0.0);
+    }
 }
