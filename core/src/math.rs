@@ -67,17 +67,28 @@ pub fn sum_exp(values: &[f32], shift: f32) -> f32 {
 
 /// `Σ exp(values_i + offsets_i − shift)` over the shorter of the two slices, like [`sum_exp`].
 pub fn sum_exp_offset(values: &[f32], offsets: &[f32], shift: f32) -> f32 {
+    pair_sum(values, offsets, |v, o| exp(v + o - shift))
+}
+
+/// `Σ a_i · b_i` over the shorter of the two slices, like [`sum_exp`].
+pub fn dot(a: &[f32], b: &[f32]) -> f32 {
+    pair_sum(a, b, |x, y| x * y)
+}
+
+/// `Σ term(a_i, b_i)` over the shorter of the two slices in [`LANES`] fixed partial sums.
+#[inline]
+fn pair_sum(a: &[f32], b: &[f32], term: impl Fn(f32, f32) -> f32) -> f32 {
     let mut lanes = [0.0f32; LANES];
-    let n = values.len().min(offsets.len());
-    let ((v_chunks, v_rest), (o_chunks, o_rest)) =
-        (values[..n].as_chunks::<LANES>(), offsets[..n].as_chunks::<LANES>());
-    for (v, o) in v_chunks.iter().zip(o_chunks) {
+    let n = a.len().min(b.len());
+    let ((a_chunks, a_rest), (b_chunks, b_rest)) =
+        (a[..n].as_chunks::<LANES>(), b[..n].as_chunks::<LANES>());
+    for (x, y) in a_chunks.iter().zip(b_chunks) {
         for i in 0..LANES {
-            lanes[i] += exp(v[i] + o[i] - shift);
+            lanes[i] += term(x[i], y[i]);
         }
     }
-    for ((lane, a), b) in lanes.iter_mut().zip(v_rest).zip(o_rest) {
-        *lane += exp(a + b - shift);
+    for ((lane, x), y) in lanes.iter_mut().zip(a_rest).zip(b_rest) {
+        *lane += term(*x, *y);
     }
     fold_lanes(lanes)
 }

@@ -7,7 +7,7 @@
 
 use super::scores::{MatrixError, ScoreMatrix};
 use super::softmax::column_logsumexp_offset;
-use crate::math::{exp, sum_exp_offset};
+use crate::math::{dot, exp, sum_exp_offset};
 
 /// Sinkhorn settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -186,25 +186,6 @@ fn linear_sinkhorn<const R: usize, const C: usize>(
         }
     }
     Ok(())
-}
-
-/// `Σ row_j · weight_j` in fixed partial sums (vectorises, same bits on every platform).
-fn dot(row: &[f32], weight: &[f32]) -> f32 {
-    const LANES: usize = 8;
-    let mut lanes = [0.0f32; LANES];
-    let n = row.len().min(weight.len());
-    let ((r_chunks, r_rest), (w_chunks, w_rest)) =
-        (row[..n].as_chunks::<LANES>(), weight[..n].as_chunks::<LANES>());
-    for (r, w) in r_chunks.iter().zip(w_chunks) {
-        for i in 0..LANES {
-            lanes[i] += r[i] * w[i];
-        }
-    }
-    for ((lane, x), y) in lanes.iter_mut().zip(r_rest).zip(w_rest) {
-        *lane += x * y;
-    }
-    let [p, q, r, s, t, u, v, w] = lanes;
-    ((p + q) + (r + s)) + ((t + u) + (v + w))
 }
 
 /// `log Σ_j exp(row_j + offset_j)`.
