@@ -76,8 +76,9 @@ pub fn log_sinkhorn<const R: usize, const C: usize>(
 
 /// Largest score span (`max − min` over the block and the dustbin score) for which
 /// [`sinkhorn_assignment`] iterates on `K = exp(S − max S)` instead of in the log domain. Every
-/// entry of `K` is then at least `e^−24`, and the row and column scalings stay within
-/// `e^±(2·24 + ln 257²)`, far inside the f32 range.
+/// entry of `K` is then at least `e^−24` (≈ 4 · 10⁻¹¹, far above f32's smallest normal
+/// 10⁻³⁸), so no row or column sum vanishes, and the scalings `a`, `b` stay within a few
+/// factors of `e^24` of 1.
 pub const LINEAR_SPAN: f32 = 24.0;
 
 /// Sinkhorn, then `exp`, then the dustbin cut off: the `m × n` block holds match probabilities

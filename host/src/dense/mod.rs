@@ -51,7 +51,8 @@ pub const DESCRIPTOR_GAIN: f32 = 2.0;
 /// Sinkhorn iterations for point matching (the node-level default is 100). On the 59 ScanNet
 /// pairs 10, 20 and 30 give bit-identical registrations (the mutual top-3 and the order of the
 /// confidences no longer change); 5 and 3 move a few pairs' RMSE by under 0.5 mm and leave
-/// RR, FAR, IR and PIR as they are, at a third of 10's Sinkhorn time.
+/// RR, FAR, IR and PIR as they are (measured in the log domain, where each iteration cost two
+/// exponentials per entry; on exp(S) an iteration is two multiply-add passes).
 pub const POINT_SINKHORN_ITERATIONS: usize = 3;
 /// Per-voxel cap of the thinned point correspondences.
 pub const PER_VOXEL: usize = 4;
