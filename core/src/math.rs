@@ -52,15 +52,22 @@ const LANES: usize = 8;
 /// `Σ exp(values_i − shift)`, summed in [`LANES`] fixed partial sums so the loop vectorises
 /// while the result stays the same on every platform.
 pub fn sum_exp(values: &[f32], shift: f32) -> f32 {
+    sum_of(values, |v| exp(v - shift))
+}
+
+/// `Σ term(values_i)` in [`LANES`] fixed partial sums, summed in a fixed order: vectorises, and
+/// gives the same bits on every platform (a sequential f32 sum does neither).
+#[inline]
+pub fn sum_of(values: &[f32], term: impl Fn(f32) -> f32) -> f32 {
     let mut lanes = [0.0f32; LANES];
     let (chunks, rest) = values.as_chunks::<LANES>();
     for chunk in chunks {
         for i in 0..LANES {
-            lanes[i] += exp(chunk[i] - shift);
+            lanes[i] += term(chunk[i]);
         }
     }
     for (lane, v) in lanes.iter_mut().zip(rest) {
-        *lane += exp(v - shift);
+        *lane += term(*v);
     }
     fold_lanes(lanes)
 }

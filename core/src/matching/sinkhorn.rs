@@ -42,11 +42,7 @@ pub fn log_sinkhorn<const R: usize, const C: usize>(
     if !config.dustbin_score.is_finite() {
         return Err(MatrixError::NonFinite { row: m, col: n });
     }
-    scores.grow(m + 1, n + 1)?;
-    for r in 0..m {
-        scores.set(r, n, config.dustbin_score);
-    }
-    scores.row_mut(m).iter_mut().for_each(|v| *v = config.dustbin_score);
+    append_dustbin(scores, config.dustbin_score)?;
 
     // Marginals, all divided by (m + n) so the total mass is 1.
     let norm = -libm::logf((m + n) as f32);
@@ -71,6 +67,20 @@ pub fn log_sinkhorn<const R: usize, const C: usize>(
             *value += u_r + v_c - norm;
         }
     }
+    Ok(())
+}
+
+/// Grows the active `m × n` block to `(m+1) × (n+1)` with `dustbin` in the new row and column.
+fn append_dustbin<const R: usize, const C: usize>(
+    scores: &mut ScoreMatrix<R, C>,
+    dustbin: f32,
+) -> Result<(), MatrixError> {
+    let (m, n) = (scores.rows(), scores.cols());
+    scores.grow(m + 1, n + 1)?;
+    for r in 0..m {
+        scores.set(r, n, dustbin);
+    }
+    scores.row_mut(m).iter_mut().for_each(|v| *v = dustbin);
     Ok(())
 }
 
@@ -154,11 +164,7 @@ fn linear_sinkhorn<const R: usize, const C: usize>(
     if m == 0 || n == 0 {
         return Err(MatrixError::Empty);
     }
-    scores.grow(m + 1, n + 1)?;
-    for r in 0..m {
-        scores.set(r, n, config.dustbin_score);
-    }
-    scores.row_mut(m).iter_mut().for_each(|v| *v = config.dustbin_score);
+    append_dustbin(scores, config.dustbin_score)?;
     scores.map_in_place(|s| exp(s - max));
 
     // Marginals: 1 per real row and column, n for the dustbin row, m for the dustbin column.

@@ -4,6 +4,7 @@
 
 use nalgebra::Point3;
 use sgreg_core::matching::{Match, ScoreMatrix, SinkhornConfig, mutual_top_k, sinkhorn_assignment};
+use sgreg_core::math::sum_of;
 use wide::{i16x8, i32x4};
 
 use super::fpfh::FeatureCloud;
@@ -48,13 +49,18 @@ fn descriptor_rows(cloud: &mut FeatureCloud, indices: &[usize], feature: PointFe
         .map(|&i| {
             descriptor.clear();
             feature.describe_into(cloud, i, &mut descriptor);
-            let mut values = [0i16; ROW];
-            for (q, v) in values.iter_mut().zip(&descriptor) {
-                *q = quantise(*v);
-            }
-            std::array::from_fn(|k| i16x8::from(&values[8 * k..8 * k + 8]))
+            quantised_row(&descriptor)
         })
         .collect()
+}
+
+/// `descriptor` (at most [`ROW`] values) quantised and zero-padded into one row.
+fn quantised_row(descriptor: &[f32]) -> Row {
+    let mut values = [0i16; ROW];
+    for (q, v) in values.iter_mut().zip(descriptor) {
+        *q = quantise(*v);
+    }
+    std::array::from_fn(|k| i16x8::from(&values[8 * k..8 * k + 8]))
 }
 
 /// A histogram value (0–100) in steps of `1 / QUANTUM`, saturating at the i16 range.
@@ -91,22 +97,6 @@ fn distance_matrix(fs: &[Row], fr: &[Row]) -> Vec<f32> {
     d
 }
 
-/// `Σ f(x)` over `values` in eight fixed partial sums (a sequential f32 sum cannot vectorise,
-/// and its chain of dependent additions took a tenth of the point matching).
-fn lane_sum(values: &[f32], f: impl Fn(f32) -> f32) -> f32 {
-    let mut lanes = [0f32; 8];
-    let (chunks, rest) = values.as_chunks::<8>();
-    for chunk in chunks {
-        for (lane, &x) in lanes.iter_mut().zip(chunk) {
-            *lane += f(x);
-        }
-    }
-    for (lane, &x) in lanes.iter_mut().zip(rest) {
-        *lane += f(x);
-    }
-    lanes.iter().sum()
-}
-
 /// Point matches of one node pair: `(src cloud index, ref cloud index, confidence)`.
 pub(super) fn match_points(
     clouds: &mut [FeatureCloud; 2],
@@ -124,8 +114,10 @@ pub(super) fn match_points(
         return Vec::new();
     }
     let d = distance_matrix(&fs, &fr);
-    let mean = lane_sum(&d, |x| x) / d.len() as f32;
-    let sd = (lane_sum(&d, |x| (x - mean) * (x - mean)) / d.len() as f32).sqrt().max(1e-3);
+    // Fixed-lane sums: a sequential f32 sum's chain of dependent additions took a tenth of
+    // the point matching.
+    let mean = sum_of(&d, |x| x) / d.len() as f32;
+    let sd = (sum_of(&d, |x| (x - mean) * (x - mean)) / d.len() as f32).sqrt().max(1e-3);
     for (r, distances) in d.chunks_exact(reference.len()).enumerate() {
         for (score, x) in scores.row_mut(r).iter_mut().zip(distances) {
             *score = DESCRIPTOR_GAIN * (mean - x) / sd;
@@ -153,14 +145,6 @@ pub(super) fn match_points(
 mod tests {
     use super::*;
 
-    fn row(values: &[f32]) -> Row {
-        let mut q = [0i16; ROW];
-        for (q, v) in q.iter_mut().zip(values) {
-            *q = quantise(*v);
-        }
-        std::array::from_fn(|k| i16x8::from(&q[8 * k..8 * k + 8]))
-    }
-
     #[test]
     fn distances_are_those_of_the_quantised_histograms() {
         // Histograms summing to 100, one concentrated (the largest norms), one spread out.
@@ -171,7 +155,7 @@ mod tests {
         let spread: Vec<f32> =
             (0..ROW).map(|i| 100.0 / ROW as f32 + (i % 3) as f32 * 0.01).collect();
         let rows = [concentrated.to_vec(), other.to_vec(), spread];
-        let quantised: Vec<Row> = rows.iter().map(|r| row(r)).collect();
+        let quantised: Vec<Row> = rows.iter().map(|r| quantised_row(r)).collect();
         let d = distance_matrix(&quantised, &quantised);
         for (i, a) in rows.iter().enumerate() {
             for (j, b) in rows.iter().enumerate() {
