@@ -70,32 +70,75 @@ impl BitGraph {
     }
 
     /// The subgraph induced by `vertices` (distinct), renumbered `0..vertices.len()` in that
-    /// order. Costs one pass over each member's row plus one write per kept edge.
+    /// order. Works on 64 × 64 bit blocks: gathers a word from each of 64 kept rows, transposes
+    /// them, and stores each kept column's word as a word of its new row (the graph is
+    /// symmetric): about a thousand word operations per block instead of one write per edge.
     pub fn induced(&self, vertices: &[usize]) -> Self {
+        let vertices: Vec<usize> = vertices.iter().copied().filter(|&v| v < self.n).collect();
         let mut sub = Self::new(vertices.len());
-        let mut mask = vec![0u64; self.words];
         let mut position = vec![usize::MAX; self.n];
         for (i, &v) in vertices.iter().enumerate() {
-            if v < self.n {
-                mask[v / 64] |= 1 << (v % 64);
-                position[v] = i;
-            }
+            position[v] = i;
         }
-        let mut kept = vec![0u64; self.words];
-        for (i, &v) in vertices.iter().enumerate() {
-            if v >= self.n {
-                continue;
-            }
-            for ((k, r), m) in kept.iter_mut().zip(self.row(v)).zip(&mask) {
-                *k = r & m;
-            }
-            let row = &mut sub.bits[i * sub.words..(i + 1) * sub.words];
-            for u in ones(&kept) {
-                let j = position[u];
-                row[j / 64] |= 1 << (j % 64);
+        // Old column words that hold at least one kept vertex.
+        let mut kept_word = vec![false; self.words];
+        for &v in &vertices {
+            kept_word[v / 64] = true;
+        }
+        let mut block = [0u64; 64];
+        // Eight old words (one cache line per row) at a time, so the rows read and the rows
+        // written stay in cache while every group of 64 new rows passes over them.
+        for first_word in (0..self.words).step_by(8) {
+            let words = first_word..(first_word + 8).min(self.words);
+            for (bi, group) in vertices.chunks(64).enumerate() {
+                for bj in words.clone().filter(|&w| kept_word[w]) {
+                    block.fill(0);
+                    let mut any = 0;
+                    for (b, &v) in block.iter_mut().zip(group) {
+                        *b = self.bits[v * self.words + bj];
+                        any |= *b;
+                    }
+                    if any == 0 {
+                        continue;
+                    }
+                    // After this, bit r of block[c] says whether new vertex 64·bi + r and old
+                    // vertex 64·bj + c are adjacent.
+                    transpose64(&mut block);
+                    for (&b, &k) in block.iter().zip(&position[bj * 64..]) {
+                        if b != 0 && k != usize::MAX {
+                            sub.bits[k * sub.words + bi] = b;
+                        }
+                    }
+                }
             }
         }
         sub
+    }
+}
+
+/// Transposes a 64 × 64 bit matrix in place: bit `c` of `a[r]` becomes bit `r` of `a[c]`.
+/// Recursive block swaps (halves, quarters, … single bits): 6 rounds of 32 word swaps, each
+/// round over contiguous runs so that the compiler vectorises it.
+pub(crate) fn transpose64(a: &mut [u64; 64]) {
+    const MASKS: [(usize, u64); 6] = [
+        (32, 0x0000_0000_FFFF_FFFF),
+        (16, 0x0000_FFFF_0000_FFFF),
+        (8, 0x00FF_00FF_00FF_00FF),
+        (4, 0x0F0F_0F0F_0F0F_0F0F),
+        (2, 0x3333_3333_3333_3333),
+        (1, 0x5555_5555_5555_5555),
+    ];
+    for (j, mask) in MASKS {
+        for base in (0..64).step_by(2 * j) {
+            // Swap the bits of a[k] at positions with bit j set and those of a[k + j] at
+            // positions with bit j clear.
+            let (low, high) = a[base..base + 2 * j].split_at_mut(j);
+            for (x, y) in low.iter_mut().zip(high.iter_mut()) {
+                let t = ((*x >> j) ^ *y) & mask;
+                *y ^= t;
+                *x ^= t << j;
+            }
+        }
     }
 }
 
@@ -112,4 +155,58 @@ pub fn ones(bits: &[u64]) -> impl Iterator<Item = usize> + '_ {
             Some(w * 64 + bit)
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn next(state: &mut u64) -> u64 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *state >> 11
+    }
+
+    #[test]
+    fn transpose_matches_the_definition() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut a = [0u64; 64];
+        for w in &mut a {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            *w = state;
+        }
+        let mut t = a;
+        transpose64(&mut t);
+        for (r, row) in a.iter().enumerate() {
+            for (c, column) in t.iter().enumerate() {
+                assert_eq!((row >> c) & 1, (column >> r) & 1, "({r}, {c})");
+            }
+        }
+    }
+
+    #[test]
+    fn induced_matches_the_definition_across_word_edges() {
+        let mut state = 7u64;
+        for n in [1usize, 5, 63, 64, 65, 130, 300] {
+            let mut graph = BitGraph::new(n);
+            for a in 0..n {
+                for b in a + 1..n {
+                    if next(&mut state).is_multiple_of(3) {
+                        graph.add_edge(a, b);
+                    }
+                }
+            }
+            // A shuffled subset (every other vertex kept at random), in a random order.
+            let mut members: Vec<usize> = (0..n).filter(|_| next(&mut state).is_multiple_of(2)).collect();
+            for i in (1..members.len()).rev() {
+                members.swap(i, (next(&mut state) % (i as u64 + 1)) as usize);
+            }
+            let sub = graph.induced(&members);
+            assert_eq!(sub.len(), members.len());
+            for (i, &a) in members.iter().enumerate() {
+                for (j, &b) in members.iter().enumerate() {
+                    assert_eq!(sub.has_edge(i, j), graph.has_edge(a, b), "n {n}, ({i}, {j})");
+                }
+            }
+        }
+    }
 }

@@ -36,13 +36,15 @@ pub struct Clique {
 /// `node_limit` caps the search (use `u64::MAX` for no cap).
 ///
 /// Steps: a greedy lower bound `b` (by degree, and by core number when the degree one is
-/// weak); the `b`-core (a larger clique has every member of degree ≥ `b`), renumbered densest
-/// first; then, as in PMC, one subproblem per core vertex over its neighbours before it in
-/// that order, each peeled to its own `b − 1`-core, bounded by a greedy colouring and, when
-/// that does not prune it, renumbered densest first on its own and searched with colouring
-/// bounds. The numbering decides everything on dense real graphs: on the 3DMatch FPFH set
-/// (5,678 vertices, density 0.18) the proof takes about a hundred search nodes with it and
-/// does not finish in 10⁵ without it.
+/// weak); the `b`-core (a larger clique has every member of degree ≥ `b`). When the core is at
+/// most twice `b` (synthetic sets), one peeled subproblem per core vertex over its later
+/// neighbours. Otherwise (dense real graphs) the core is renumbered densest first and coloured
+/// once; only the vertices coloured above the bound are branched on, each over its neighbours
+/// coloured before it, bounded by their own colouring, peeled to the `b − 1`-core, and, when
+/// neither prunes it, renumbered densest first on its own and searched with colouring bounds.
+/// The numbering decides everything on dense real graphs: on the 3DMatch FPFH set (5,678
+/// vertices, density 0.18) the proof branches on about 130 vertices and expands about 50
+/// search nodes with it, and does not finish in 10⁵ nodes without it.
 pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique {
     let degree: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
     let mut order: Vec<usize> = (0..graph.len()).collect();
@@ -76,18 +78,17 @@ pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique 
             // place, in degree order; universal vertices settle near-cliques at once.
             None => {
                 order.retain(|&v| in_core[v]);
-                search.solve_per_vertex(graph, &order, false);
+                search.solve_per_vertex(graph, &order);
             }
             // A weak bound on a large core: renumber the core densest first (the reverse of
-            // its smallest-last order) so that greedy colouring in index order is tight and
-            // each subproblem's bitsets are prefixes of the rows. The whole graph's peeling
-            // order restricted to the core is a peeling order of the core.
+            // its smallest-last order) so that greedy colouring in index order is tight, and
+            // branch on the vertices that colouring leaves above the bound. The whole graph's
+            // peeling order restricted to the core is a peeling order of the core.
             Some(peeling) => {
                 let original: Vec<usize> =
                     peeling.into_iter().rev().filter(|&v| in_core[v]).collect();
                 let ordered = graph.induced(&original);
-                let last_first: Vec<usize> = (0..ordered.len()).rev().collect();
-                search.solve_per_vertex(&ordered, &last_first, true);
+                search.solve_coloured(&ordered);
                 if let Some(found) = &mut search.found {
                     for v in found.iter_mut() {
                         *v = original[*v];
@@ -166,53 +167,48 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
 }
 
 /// Core numbers and the peeling order (smallest-last: each vertex has at most its core number
-/// of neighbours after it in the order).
+/// of neighbours after it in the order; ties go to the lowest index).
+///
+/// Each step takes the first vertex of least remaining degree, found through the minimum of
+/// each 64-vertex block, and decrements its live neighbours' degrees. On the dense graphs max
+/// clique meets here (thousands of vertices, degree ~1000) this is faster than the bucket
+/// queue of Batagelj–Zaversnik, whose per-edge bucket swaps are dependent random accesses:
+/// here a decrement is two independent writes.
 fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
+    const GONE: u32 = u32::MAX;
     let n = graph.len();
-    let mut degree: Vec<usize> = (0..n).map(|v| graph.degree(v)).collect();
-    let max_degree = degree.iter().copied().max().unwrap_or(0);
-    // Vertices sorted by degree, with the start of each degree's bucket.
-    let mut start = vec![0usize; max_degree + 2];
-    for &d in &degree {
-        start[d + 1] += 1;
-    }
-    for d in 1..start.len() {
-        start[d] += start[d - 1];
-    }
-    let mut sorted = vec![0usize; n];
-    let mut position = vec![0usize; n];
-    let mut fill = start.clone();
-    for v in 0..n {
-        position[v] = fill[degree[v]];
-        sorted[position[v]] = v;
-        fill[degree[v]] += 1;
-    }
-    // Unprocessed vertices: only their degrees still change.
-    let mut alive = vec![u64::MAX; graph.words()];
-    let mut neighbours = vec![0u64; graph.words()];
-    for k in 0..n {
-        let v = sorted[k];
+    // Removed vertices hold GONE, so they never win a minimum.
+    let mut degree: Vec<u32> = (0..n).map(|v| graph.degree(v) as u32).collect();
+    let block_min = |degree: &[u32], b: usize| {
+        degree[b * 64..(b * 64 + 64).min(degree.len())].iter().copied().min().unwrap_or(GONE)
+    };
+    let mut least_in_block: Vec<u32> = (0..n.div_ceil(64)).map(|b| block_min(&degree, b)).collect();
+    let mut core = vec![0usize; n];
+    let mut order = Vec::with_capacity(n);
+    let mut alive = full_set(n);
+    let mut live_neighbours = vec![0u64; graph.words()];
+    let mut level = 0usize;
+    for _ in 0..n {
+        // The first block holding the least degree, then the first vertex in it.
+        let Some(least) = least_in_block.iter().copied().min() else { break };
+        let Some(block) = least_in_block.iter().position(|&d| d == least) else { break };
+        let Some(v) = (block * 64..n).find(|&v| degree[v] == least) else { break };
+        level = level.max(least as usize);
+        core[v] = level;
+        order.push(v);
+        degree[v] = GONE;
         alive[v / 64] &= !(1 << (v % 64));
-        for ((m, r), a) in neighbours.iter_mut().zip(graph.row(v)).zip(&alive) {
+        for ((m, r), a) in live_neighbours.iter_mut().zip(graph.row(v)).zip(&alive) {
             *m = r & a;
         }
-        for u in ones(&neighbours) {
-            if degree[u] > degree[v] {
-                // Move u to the front of its bucket, then shrink the bucket by one.
-                let du = degree[u];
-                let (pu, pw) = (position[u], start[du]);
-                let w = sorted[pw];
-                if u != w {
-                    sorted.swap(pu, pw);
-                    position[u] = pw;
-                    position[w] = pu;
-                }
-                start[du] += 1;
-                degree[u] -= 1;
-            }
+        for u in ones(&live_neighbours) {
+            degree[u] -= 1;
+            let b = &mut least_in_block[u / 64];
+            *b = (*b).min(degree[u]);
         }
+        least_in_block[block] = block_min(&degree, block);
     }
-    (degree, sorted)
+    (core, order)
 }
 
 /// Greedy cliques from many seeds taken in `order`: each takes, in that order, every vertex
@@ -276,10 +272,6 @@ struct Search {
     aborted: bool,
 }
 
-fn first_one(bits: &[u64]) -> Option<usize> {
-    bits.iter().position(|&w| w != 0).map(|w| w * 64 + bits[w].trailing_zeros() as usize)
-}
-
 fn count(bits: &[u64]) -> usize {
     bits.iter().map(|w| w.count_ones() as usize).sum()
 }
@@ -290,10 +282,9 @@ fn count_and(a: &[u64], b: &[u64]) -> usize {
 
 impl Search {
     /// Searches, for each vertex of `order` in turn, the cliques it forms with the vertices
-    /// after it (so every clique is searched once, from its first member in `order`). With
-    /// `renumber`, a subproblem its colouring bound cannot prune is renumbered densest first
-    /// and searched on its own subgraph.
-    fn solve_per_vertex(&mut self, graph: &BitGraph, order: &[usize], renumber: bool) {
+    /// after it (so every clique is searched once, from its first member in `order`), each
+    /// subproblem first peeled to the vertices that could still beat the bound.
+    fn solve_per_vertex(&mut self, graph: &BitGraph, order: &[usize]) {
         let mut later = vec![0u64; graph.words()];
         for &v in order {
             later[v / 64] |= 1 << (v % 64);
@@ -305,38 +296,58 @@ impl Search {
             later[v / 64] &= !(1 << (v % 64));
             let mut candidates: Vec<u64> =
                 later.iter().zip(graph.row(v)).map(|(l, r)| l & r).collect();
-            // Shorter bitsets when the later vertices have low indices (densest-first order).
+            if peel(graph, &mut candidates, self.best_len) {
+                self.expand(graph, &mut vec![v], candidates);
+            }
+        }
+    }
+
+    /// The root of branch and bound on a graph numbered densest first: one greedy colouring of
+    /// all vertices, then, from the last colour class down while the colour still exceeds the
+    /// best size, each vertex with the vertices coloured before it that it is adjacent to
+    /// (the vertices it leaves out are removed for the rest). On the 3DMatch FPFH set this
+    /// branches on about 130 of 5,644 vertices instead of peeling a subproblem for each.
+    fn solve_coloured(&mut self, graph: &BitGraph) {
+        let mut remaining = full_set(graph.len());
+        let (order, colours) = colour(graph, &remaining);
+        for (&v, &c) in order.iter().zip(&colours).rev() {
+            if self.aborted || c <= self.best_len {
+                break;
+            }
+            remaining[v / 64] &= !(1 << (v % 64));
+            let mut candidates: Vec<u64> =
+                remaining.iter().zip(graph.row(v)).map(|(l, r)| l & r).collect();
+            // Shorter bitsets when the candidates have low indices (densest first).
             while candidates.last() == Some(&0) {
                 candidates.pop();
             }
-            if !peel(graph, &mut candidates, self.best_len) {
-                continue;
-            }
-            if !renumber {
-                self.expand(graph, &mut vec![v], candidates);
-                continue;
-            }
-            // The colouring bound of the whole subproblem first; only subproblems it cannot
-            // prune get their own densest-first numbering (tighter bounds further down).
             let (_, colours) = colour(graph, &candidates);
-            if colours.last().is_none_or(|&c| c < self.best_len) {
-                continue;
+            if colours.last().is_some_and(|&c| c >= self.best_len)
+                && peel(graph, &mut candidates, self.best_len)
+            {
+                self.solve_renumbered(graph, v, &candidates);
             }
-            let members: Vec<usize> = ones(&candidates).collect();
-            let (local, local_order) = ordered_subgraph(graph, &members);
-            // v joins every clique of the subproblem: beat best_len − 1 there.
-            let (best_len, found) = (self.best_len, self.found.take());
-            self.best_len = best_len.saturating_sub(1);
-            self.expand(&local, &mut Vec::new(), full_set(local.len()));
-            match self.found.take() {
-                Some(sub) => {
-                    let mut clique = vec![v];
-                    clique.extend(sub.iter().map(|&i| local_order[i]));
-                    self.best_len = clique.len();
-                    self.found = Some(clique);
-                }
-                None => (self.best_len, self.found) = (best_len, found),
+        }
+    }
+
+    /// Searches the cliques `v` forms with `candidates` (all adjacent to `v`) on their own
+    /// subgraph, renumbered densest first: its colouring bounds are far tighter than in the
+    /// whole graph's numbering.
+    fn solve_renumbered(&mut self, graph: &BitGraph, v: usize, candidates: &[u64]) {
+        let members: Vec<usize> = ones(candidates).collect();
+        let (local, local_order) = ordered_subgraph(graph, &members);
+        // v joins every clique of the subproblem: beat best_len − 1 there.
+        let (best_len, found) = (self.best_len, self.found.take());
+        self.best_len = best_len.saturating_sub(1);
+        self.expand(&local, &mut Vec::new(), full_set(local.len()));
+        match self.found.take() {
+            Some(sub) => {
+                let mut clique = vec![v];
+                clique.extend(sub.iter().map(|&i| local_order[i]));
+                self.best_len = clique.len();
+                self.found = Some(clique);
             }
+            None => (self.best_len, self.found) = (best_len, found),
         }
     }
 
@@ -394,19 +405,36 @@ impl Search {
 
 /// Greedy sequential colouring of `candidates`: vertices in colour order with their colour
 /// numbers (1-based, non-decreasing) — an upper bound on any clique among them.
+///
+/// Each class takes, in index order, every uncoloured vertex not adjacent to one it already
+/// took. Words before the current vertex's are empty in the open set, so the scan and the
+/// row subtraction start at that word.
 fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
     let mut uncoloured = candidates.to_vec();
-    let (mut order, mut colours) = (Vec::new(), Vec::new());
-    let mut colour = 0;
-    while count(&uncoloured) > 0 {
+    let mut left = count(&uncoloured);
+    let (mut order, mut colours) = (Vec::with_capacity(left), Vec::with_capacity(left));
+    let mut open = vec![0u64; uncoloured.len()];
+    let (mut colour, mut first_word) = (0, 0);
+    while left > 0 {
         colour += 1;
-        let mut open = uncoloured.clone();
-        while let Some(v) = first_one(&open) {
+        while uncoloured[first_word] == 0 {
+            first_word += 1;
+        }
+        open[first_word..].copy_from_slice(&uncoloured[first_word..]);
+        let mut w = first_word;
+        while w < open.len() {
+            if open[w] == 0 {
+                w += 1;
+                continue;
+            }
+            let bit = open[w].trailing_zeros() as usize;
+            let v = w * 64 + bit;
             order.push(v);
             colours.push(colour);
-            uncoloured[v / 64] &= !(1 << (v % 64));
-            open[v / 64] &= !(1 << (v % 64));
-            for (o, r) in open.iter_mut().zip(graph.row(v)) {
+            uncoloured[w] &= !(1 << bit);
+            open[w] &= !(1 << bit);
+            left -= 1;
+            for (o, r) in open[w..].iter_mut().zip(&graph.row(v)[w..]) {
                 *o &= !r;
             }
         }

@@ -8,7 +8,7 @@
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use super::bitgraph::BitGraph;
+use super::bitgraph::{BitGraph, transpose64};
 
 /// Builds the compatibility graph. Rows are computed independently (in parallel when
 /// `parallel`), so the graph is the same bit for bit on any thread count.
@@ -106,46 +106,9 @@ fn mirror_upper(graph: &mut BitGraph) {
     }
 }
 
-/// Transposes a 64 × 64 bit matrix in place: bit `c` of `a[r]` becomes bit `r` of `a[c]`.
-/// Recursive block swaps (halves, quarters, … single bits): 6 rounds of 32 word operations.
-fn transpose64(a: &mut [u64; 64]) {
-    let mut j = 32;
-    let mut mask: u64 = 0x0000_0000_FFFF_FFFF;
-    while j != 0 {
-        let mut k = 0;
-        while k < 64 {
-            // Swap the bits of a[k] at positions with bit j set and those of a[k + j] at
-            // positions with bit j clear.
-            let t = ((a[k] >> j) ^ a[k + j]) & mask;
-            a[k + j] ^= t;
-            a[k] ^= t << j;
-            k = (k + j + 1) & !j;
-        }
-        j >>= 1;
-        mask ^= mask << j;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn transpose_matches_the_definition() {
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut a = [0u64; 64];
-        for w in &mut a {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            *w = state;
-        }
-        let mut t = a;
-        transpose64(&mut t);
-        for (r, row) in a.iter().enumerate() {
-            for (c, column) in t.iter().enumerate() {
-                assert_eq!((row >> c) & 1, (column >> r) & 1, "({r}, {c})");
-            }
-        }
-    }
 
     #[test]
     fn graph_matches_brute_force_at_every_size_around_word_edges() {
