@@ -196,7 +196,8 @@ mod tests {
                 }
             }
             // A shuffled subset (every other vertex kept at random), in a random order.
-            let mut members: Vec<usize> = (0..n).filter(|_| next(&mut state).is_multiple_of(2)).collect();
+            let mut members: Vec<usize> =
+                (0..n).filter(|_| next(&mut state).is_multiple_of(2)).collect();
             for i in (1..members.len()).rev() {
                 members.swap(i, (next(&mut state) % (i as u64 + 1)) as usize);
             }
