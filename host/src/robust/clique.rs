@@ -14,9 +14,12 @@ use super::bitgraph::{BitGraph, ones};
 /// Word operations allowed for the many-seed greedy lower bound.
 const GREEDY_BUDGET: usize = 40_000_000;
 /// Seeds tried after the last improvement of the greedy lower bound by degree (cheap, usually
-/// right on synthetic sets) and by core number (the fallback for weak bounds).
+/// right on synthetic sets) and by core number (the fallback for weak bounds). The second
+/// only seeds the search on dense real graphs, whose colouring root finds the maximum clique
+/// in its first subproblem anyway: on the 3DMatch FPFH set 256 seeds (bound 283) took 32 % more
+/// instructions in all than 8 (bound 73), for the same 128 branched vertices.
 const DEGREE_PATIENCE: usize = 32;
-const CORE_PATIENCE: usize = 256;
+const CORE_PATIENCE: usize = 8;
 
 /// A maximum clique and how it was found.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -201,10 +204,17 @@ fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
         for ((m, r), a) in live_neighbours.iter_mut().zip(graph.row(v)).zip(&alive) {
             *m = r & a;
         }
-        for u in ones(&live_neighbours) {
-            degree[u] -= 1;
-            let b = &mut least_in_block[u / 64];
-            *b = (*b).min(degree[u]);
+        // Block w of the degrees is word w of the neighbour bits: one minimum update per word.
+        for ((&word, degrees), least) in
+            live_neighbours.iter().zip(degree.chunks_mut(64)).zip(&mut least_in_block)
+        {
+            let mut rest = word;
+            while rest != 0 {
+                let d = &mut degrees[rest.trailing_zeros() as usize];
+                *d -= 1;
+                *least = (*least).min(*d);
+                rest &= rest - 1;
+            }
         }
         least_in_block[block] = block_min(&degree, block);
     }
