@@ -92,7 +92,10 @@ impl BitGraph {
             let words = first_word..(first_word + 8).min(self.words);
             for (bi, group) in vertices.chunks(64).enumerate() {
                 for bj in words.clone().filter(|&w| kept_word[w]) {
-                    block.fill(0);
+                    if group.len() < 64 {
+                        // The last group: rows past it stay zero.
+                        block.fill(0);
+                    }
                     let mut any = 0;
                     for (b, &v) in block.iter_mut().zip(group) {
                         *b = self.bits[v * self.words + bj];

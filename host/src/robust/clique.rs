@@ -282,6 +282,16 @@ struct Search {
     aborted: bool,
 }
 
+/// The neighbours of `v` within `set`, without trailing empty words (shorter bitsets when
+/// they have low indices, as in a densest-first numbering).
+fn neighbours_in(graph: &BitGraph, v: usize, set: &[u64]) -> Vec<u64> {
+    let mut bits: Vec<u64> = set.iter().zip(graph.row(v)).map(|(s, r)| s & r).collect();
+    while bits.last() == Some(&0) {
+        bits.pop();
+    }
+    bits
+}
+
 fn count(bits: &[u64]) -> usize {
     bits.iter().map(|w| w.count_ones() as usize).sum()
 }
@@ -304,8 +314,7 @@ impl Search {
                 break;
             }
             later[v / 64] &= !(1 << (v % 64));
-            let mut candidates: Vec<u64> =
-                later.iter().zip(graph.row(v)).map(|(l, r)| l & r).collect();
+            let mut candidates = neighbours_in(graph, v, &later);
             if peel(graph, &mut candidates, self.best_len) {
                 self.expand(graph, &mut vec![v], candidates);
             }
@@ -325,12 +334,7 @@ impl Search {
                 break;
             }
             remaining[v / 64] &= !(1 << (v % 64));
-            let mut candidates: Vec<u64> =
-                remaining.iter().zip(graph.row(v)).map(|(l, r)| l & r).collect();
-            // Shorter bitsets when the candidates have low indices (densest first).
-            while candidates.last() == Some(&0) {
-                candidates.pop();
-            }
+            let mut candidates = neighbours_in(graph, v, &remaining);
             let (_, colours) = colour(graph, &candidates);
             if colours.last().is_some_and(|&c| c >= self.best_len)
                 && peel(graph, &mut candidates, self.best_len)
