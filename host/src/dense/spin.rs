@@ -26,14 +26,18 @@ impl FeatureCloud {
         // The normal radius is inside the feature radius: one search serves both.
         let (p, n) = (self.points[i], self.normal_among(i, &neighbours));
         let radius = self.feature_radius();
-        let mut image = [0f32; SPIN_DIM];
-        let mut count = 0usize;
+        // Whole counts per bin (integers: no chain of dependent float adds when neighbours
+        // share a bin, and the histogram does not depend on the neighbours' order).
+        let mut counts = [0u32; SPIN_DIM];
+        let mut count = 0u32;
         // Bins by multiplying with the bins per metre (no division or distance square root
         // per neighbour).
         let (per_alpha, per_beta) =
             (RADIAL_BINS as f32 / radius, HEIGHT_BINS as f32 / (2.0 * radius));
-        let bin = |x: f32, bins: usize| (x.max(0.0) as usize).min(bins - 1);
-        // Whole-count bins: the histogram does not depend on the neighbours' order.
+        // x truncated and clamped to the bins (NaN to bin 0): the saturating integer cast,
+        // then an integer clamp (the same bin as clamping the float first, in fewer
+        // instructions).
+        let bin = |x: f32, bins: usize| (x as i32).clamp(0, bins as i32 - 1) as usize;
         for near in &neighbours {
             if near.index == i {
                 continue;
@@ -42,12 +46,18 @@ impl FeatureCloud {
             let alpha = (near.d2 - beta * beta).max(0.0).sqrt();
             let a = bin(alpha * per_alpha, RADIAL_BINS);
             let b = bin((beta + radius) * per_beta, HEIGHT_BINS);
-            image[b * RADIAL_BINS + a] += 1.0;
+            if let Some(c) = counts.get_mut(b * RADIAL_BINS + a) {
+                *c += 1;
+            }
             count += 1;
         }
         self.scratch = neighbours;
+        let mut image = [0f32; SPIN_DIM];
         if count > 0 {
-            image.iter_mut().for_each(|v| *v *= 100.0 / count as f32);
+            let scale = 100.0 / count as f32;
+            for (v, &c) in image.iter_mut().zip(&counts) {
+                *v = c as f32 * scale;
+            }
         }
         self.spin.set(i, image);
         image
