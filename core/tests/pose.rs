@@ -58,6 +58,53 @@ proptest! {
 }
 
 #[test]
+fn gnc_returns_the_weights_of_its_last_solve() {
+    // 12 inliers with a few mm of deterministic noise and 8 outliers; the transform GNC returns
+    // must be the weighted solve of the weights it returns, whether it stops on convergence or
+    // on its iteration limit (0, 1, 2 or 5 iterations).
+    let t = sgreg_core::pose::Transform::from_parts(
+        nalgebra::Translation3::new(1.0, -2.0, 0.3),
+        sgreg_core::pose::yaw_rotation(0.7),
+    );
+    let src: Vec<Point3<f32>> = (0..20)
+        .map(|i| {
+            let f = i as f32;
+            Point3::new((f * 1.37).sin() * 4.0, (f * 0.71).cos() * 3.0, (f * 0.29).sin())
+        })
+        .collect();
+    let mut reference = apply(&t, &src);
+    for (i, q) in reference.iter_mut().enumerate() {
+        let f = i as f32;
+        *q += sgreg_core::Vector3::new((f * 3.1).sin(), (f * 2.3).cos(), (f * 1.7).sin()) * 0.004;
+        if i >= 12 {
+            *q += sgreg_core::Vector3::new(2.0 + f * 0.1, -1.5, 0.5);
+        }
+    }
+    let pairs = Correspondences::new(&src, &reference);
+    for max_iterations in [0, 1, 2, 5, 100] {
+        let config = GncConfig {
+            noise_bound: 0.1,
+            max_iterations,
+            model: Model::FourDof,
+            ..GncConfig::default()
+        };
+        let (mut w, mut inl) = ([0.0; 20], [false; 20]);
+        let result = gnc_tls(&pairs, &config, &mut w, &mut inl).unwrap();
+        assert!(result.iterations <= max_iterations);
+        let solved = solve_weighted(Model::FourDof, &pairs, &w).unwrap();
+        assert_eq!(solved, result.transform, "max_iterations {max_iterations}");
+        if max_iterations == 0 {
+            assert!(w.iter().all(|&x| x == 1.0) && !result.converged);
+        }
+        if max_iterations == 100 {
+            assert!(
+                result.converged && inl[..12].iter().all(|&b| b) && !inl[12..].iter().any(|&b| b)
+            );
+        }
+    }
+}
+
+#[test]
 fn reflection_is_never_returned() {
     // A planar mirror-symmetric set: the unconstrained SVD solution would be a reflection.
     let src = [

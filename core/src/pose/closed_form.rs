@@ -1,7 +1,7 @@
 //! Weighted closed-form rigid alignment: SVD (Arun/Umeyama) for SE(3), the 2-D cross-covariance
 //! for 4-DoF.
 
-use nalgebra::{Matrix3, Point3, Rotation3, Translation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Translation3, Vector3};
 
 use super::{Correspondences, MIN_CORRESPONDENCES, Model, PoseError, Transform};
 
@@ -26,22 +26,37 @@ pub fn solve_weighted(
     weights: &[f32],
 ) -> Result<Transform, PoseError> {
     pairs.validate()?;
+    solve_validated(model, pairs, weights)
+}
+
+/// [`solve_weighted`] of pairs that already passed [`Correspondences::validate`] (GNC solves
+/// the same pairs every iteration): the weights are still checked, in the same pass that
+/// sums them and the weighted centroids (the sums in the same order as one pass each, so the
+/// same bits).
+pub(crate) fn solve_validated(
+    model: Model,
+    pairs: &Correspondences<'_>,
+    weights: &[f32],
+) -> Result<Transform, PoseError> {
     let n = pairs.len();
     if weights.len() != n {
         return Err(PoseError::LengthMismatch { src: n, reference: weights.len() });
     }
-    if let Some(index) = weights.iter().position(|w| !w.is_finite() || *w < 0.0) {
-        return Err(PoseError::NonFinite { index });
+    let (mut usable, mut total) = (0usize, 0.0f32);
+    let (mut src_sum, mut ref_sum) = (Vector3::zeros(), Vector3::zeros());
+    for (index, ((p, q), &w)) in pairs.src.iter().zip(pairs.reference).zip(weights).enumerate() {
+        if !w.is_finite() || w < 0.0 {
+            return Err(PoseError::NonFinite { index });
+        }
+        usable += usize::from(w > 0.0);
+        total += w;
+        src_sum += p.coords * w;
+        ref_sum += q.coords * w;
     }
-    let usable = weights.iter().filter(|&&w| w > 0.0).count();
     if usable < MIN_CORRESPONDENCES {
         return Err(PoseError::TooFewCorrespondences { usable });
     }
-    let total: f32 = weights.iter().sum();
-    let mean = |points: &[Point3<f32>]| -> Vector3<f32> {
-        points.iter().zip(weights).map(|(p, &w)| p.coords * w).sum::<Vector3<f32>>() / total
-    };
-    let (src_mean, ref_mean) = (mean(pairs.src), mean(pairs.reference));
+    let (src_mean, ref_mean) = (src_sum / total, ref_sum / total);
     let centred = pairs.src.iter().zip(pairs.reference).zip(weights).filter(|(_, w)| **w > 0.0);
 
     let rotation = match model {

@@ -3,7 +3,7 @@
 //! Starting from the least-squares solution, the surrogate cost is made gradually less convex
 //! (`μ ← 1.4 μ`) while each correspondence's weight moves towards 1 (inlier) or 0 (outlier).
 
-use super::closed_form::solve_weighted;
+use super::closed_form::solve_validated;
 use super::{Correspondences, Model, PoseError, Residual, Transform};
 
 /// GNC-TLS settings (published defaults).
@@ -86,11 +86,34 @@ pub fn gnc_tls(
     };
     // During the iterations `weights` holds the solve weights, GNC weight × scale².
     weights.iter_mut().enumerate().for_each(|(i, w)| *w = scale(i) * scale(i));
-    let mut transform = solve_weighted(config.model, pairs, weights)?;
+    let mut transform = solve_validated(config.model, pairs, weights)?;
     let c2 = c * c;
     let residual = |t: &Transform, i: usize| config.residual.of(pairs, t, i) * scale(i);
 
     let max_r2 = (0..n).map(|i| residual(&transform, i)).fold(0.0f32, |m, r| m.max(r * r));
+    // GNC weight of a scaled residual `r` at `mu`, and whether it lies strictly between 0
+    // and 1 (the TLS weight is not binary yet).
+    let weigh = |r: f32, mu: f32| {
+        let (upper, lower) = ((mu + 1.0) / mu * c2, mu / (mu + 1.0) * c2);
+        let r2 = r * r;
+        if r2 >= upper {
+            (0.0, false)
+        } else if r2 <= lower {
+            (1.0, false)
+        } else {
+            ((c / r * libm::sqrtf(mu * (mu + 1.0)) - mu).clamp(0.0, 1.0), true)
+        }
+    };
+    // Sets the solve weights at `mu` from the residuals under `t`; true when all are binary.
+    let assign = |weights: &mut [f32], t: &Transform, mu: f32| {
+        let mut binary = true;
+        for (i, w) in weights.iter_mut().enumerate() {
+            let (gnc_weight, between) = weigh(residual(t, i), mu);
+            binary &= !between;
+            *w = gnc_weight * scale(i) * scale(i);
+        }
+        binary
+    };
     let mut iterations = 0;
     let mut converged = true;
     if max_r2 > c2 {
@@ -98,39 +121,37 @@ pub fn gnc_tls(
         let mut mu = c2 / (2.0 * max_r2 - c2);
         let mut previous_cost = f32::INFINITY;
         converged = false;
+        // The weights of each solve come from the residuals under the transform before it.
+        let mut binary = config.max_iterations > 0 && assign(weights, &transform, mu);
+        let mut weighed_from = transform;
+        // Where the weights of the latest solve came from: (transform, μ).
+        let mut latest = None;
         while iterations < config.max_iterations {
             iterations += 1;
-            let (upper, lower) = ((mu + 1.0) / mu * c2, mu / (mu + 1.0) * c2);
-            let mut binary = true;
+            latest = Some((weighed_from, mu));
+            transform = solve_validated(config.model, pairs, weights)?;
+            // One pass over the residuals under the new transform: the cost of these weights
+            // (Σ GNC weight × (scaled residual)² = Σ solve weight × residual²), and the next
+            // iteration's weights, which need the same residuals.
+            let next_mu = mu * config.mu_factor;
+            let (mut cost, mut next_binary) = (0.0f32, true);
             for (i, w) in weights.iter_mut().enumerate() {
-                let r = residual(&transform, i);
-                let r2 = r * r;
-                let gnc_weight = if r2 >= upper {
-                    0.0
-                } else if r2 <= lower {
-                    1.0
-                } else {
-                    binary = false;
-                    (c / r * libm::sqrtf(mu * (mu + 1.0)) - mu).clamp(0.0, 1.0)
-                };
+                let r = config.residual.of(pairs, &transform, i);
+                cost += *w * r * r;
+                let (gnc_weight, between) = weigh(r * scale(i), next_mu);
+                next_binary &= !between;
                 *w = gnc_weight * scale(i) * scale(i);
             }
-            transform = solve_weighted(config.model, pairs, weights)?;
-            // Σ GNC weight × (scaled residual)² = Σ solve weight × residual².
-            let cost: f32 = weights
-                .iter()
-                .enumerate()
-                .map(|(i, w)| {
-                    let r = config.residual.of(pairs, &transform, i);
-                    w * r * r
-                })
-                .sum();
             if binary || (cost - previous_cost).abs() < config.cost_tolerance {
                 converged = true;
                 break;
             }
             previous_cost = cost;
-            mu *= config.mu_factor;
+            (mu, binary, weighed_from) = (next_mu, next_binary, transform);
+        }
+        // The weights now hold a next iteration's: back to those of the latest solve.
+        if let Some((t, mu)) = latest {
+            assign(weights, &t, mu);
         }
     }
     weights.iter_mut().enumerate().for_each(|(i, w)| *w /= scale(i) * scale(i));
