@@ -91,10 +91,12 @@ pub fn gnc_tls(
     let residual = |t: &Transform, i: usize| config.residual.of(pairs, t, i) * scale(i);
 
     let max_r2 = (0..n).map(|i| residual(&transform, i)).fold(0.0f32, |m, r| m.max(r * r));
-    // GNC weight of a scaled residual `r` at `mu`, and whether it lies strictly between 0
-    // and 1 (the TLS weight is not binary yet).
-    let weigh = |r: f32, mu: f32| {
-        let (upper, lower) = ((mu + 1.0) / mu * c2, mu / (mu + 1.0) * c2);
+    // The squared residuals at and above which the TLS weight at `mu` is 0, and at and below
+    // which it is 1 (once per pass, not per pair).
+    let bounds = |mu: f32| (mu, (mu + 1.0) / mu * c2, mu / (mu + 1.0) * c2);
+    // GNC weight of a scaled residual `r` at `(mu, upper, lower)` of `bounds`, and whether it
+    // lies strictly between 0 and 1 (the TLS weight is not binary yet).
+    let weigh = |r: f32, (mu, upper, lower): (f32, f32, f32)| {
         let r2 = r * r;
         if r2 >= upper {
             (0.0, false)
@@ -106,9 +108,9 @@ pub fn gnc_tls(
     };
     // Sets the solve weights at `mu` from the residuals under `t`; true when all are binary.
     let assign = |weights: &mut [f32], t: &Transform, mu: f32| {
-        let mut binary = true;
+        let (mut binary, at) = (true, bounds(mu));
         for (i, w) in weights.iter_mut().enumerate() {
-            let (gnc_weight, between) = weigh(residual(t, i), mu);
+            let (gnc_weight, between) = weigh(residual(t, i), at);
             binary &= !between;
             *w = gnc_weight * scale(i) * scale(i);
         }
@@ -134,11 +136,11 @@ pub fn gnc_tls(
             // (Σ GNC weight × (scaled residual)² = Σ solve weight × residual²), and the next
             // iteration's weights, which need the same residuals.
             let next_mu = mu * config.mu_factor;
-            let (mut cost, mut next_binary) = (0.0f32, true);
+            let (mut cost, mut next_binary, next_at) = (0.0f32, true, bounds(next_mu));
             for (i, w) in weights.iter_mut().enumerate() {
                 let r = config.residual.of(pairs, &transform, i);
                 cost += *w * r * r;
-                let (gnc_weight, between) = weigh(r * scale(i), next_mu);
+                let (gnc_weight, between) = weigh(r * scale(i), next_at);
                 next_binary &= !between;
                 *w = gnc_weight * scale(i) * scale(i);
             }
