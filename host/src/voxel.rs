@@ -4,9 +4,6 @@
 
 use nalgebra::{Point3, Vector3};
 
-/// Bits per axis of a packed cube key.
-const AXIS_BITS: u32 = 21;
-
 /// Cube coordinates `⌊p / voxel⌋` of every point.
 fn cube_keys(points: &[Point3<f32>], voxel: f64) -> Vec<[i64; 3]> {
     points
@@ -19,8 +16,11 @@ fn cube_keys(points: &[Point3<f32>], voxel: f64) -> Vec<[i64; 3]> {
         .collect()
 }
 
-/// The cube keys packed into one integer each, ordered as the keys compare (x, then y, then
-/// z); `None` when the cloud spans more than 2²¹ cubes along an axis.
+/// The cube keys as one integer each, ordered as the keys compare (x, then y, then z): the
+/// mixed-radix number `((x − x₀) · n_y + (y − y₀)) · n_z + (z − z₀)` over the cloud's own
+/// spans `n`, so it has as few significant bytes as the cloud's extent allows (the radix sort
+/// skips the bytes that are the same in every key: three passes for a room at 5 cm, two for a
+/// node). `None` when the spans' product does not fit in 64 bits.
 fn packed(keys: &[[i64; 3]]) -> Option<Vec<u64>> {
     let mut lo = [i64::MAX; 3];
     let mut hi = [i64::MIN; 3];
@@ -30,15 +30,20 @@ fn packed(keys: &[[i64; 3]]) -> Option<Vec<u64>> {
             hi[a] = hi[a].max(k[a]);
         }
     }
-    let fits = (0..3).all(|a| keys.is_empty() || hi[a].abs_diff(lo[a]) < 1 << AXIS_BITS);
-    fits.then(|| {
+    if keys.is_empty() {
+        return Some(Vec::new());
+    }
+    let span = |a: usize| hi[a].abs_diff(lo[a]).checked_add(1);
+    let (ny, nz) = (span(1)?, span(2)?);
+    span(0)?.checked_mul(ny)?.checked_mul(nz)?;
+    Some(
         keys.iter()
             .map(|k| {
                 let axis = |a: usize| k[a].abs_diff(lo[a]);
-                (axis(0) << (2 * AXIS_BITS)) | (axis(1) << AXIS_BITS) | axis(2)
+                (axis(0) * ny + axis(1)) * nz + axis(2)
             })
-            .collect()
-    })
+            .collect(),
+    )
 }
 
 /// `order` (input indices already sorted by key, equal keys in input order) with where each
@@ -51,14 +56,26 @@ fn runs<K: PartialEq>(keys: &[K], order: Vec<u32>) -> (Vec<u32>, Vec<usize>) {
     (order, starts)
 }
 
-/// [`runs`] of the points' cubes: cubes in key order, each cube's points in input order. Both
+/// [`runs`] of the points' cubes: cubes in key order, each cube's points in input order. All
 /// sorts are stable, so equal keys keep input order. Packed keys go through `radsort`'s radix
-/// sort (a few passes over the bytes; a comparison sort was most of every voxelisation); a
-/// cloud too wide to pack sorts the keys themselves.
+/// sort (a few passes over the bytes; a comparison sort was most of every voxelisation): when
+/// they fit 32 bits, as `key << 32 | index` words sorted by their upper half, so each pass
+/// reads the key it moves instead of looking it up by index; a cloud too wide to pack sorts
+/// the keys themselves.
 fn by_cube(points: &[Point3<f32>], voxel: f64) -> (Vec<u32>, Vec<usize>) {
     let keys = cube_keys(points, voxel);
     let mut order: Vec<u32> = (0..points.len() as u32).collect();
     match packed(&keys) {
+        Some(codes) if codes.iter().all(|&c| c <= u64::from(u32::MAX)) => {
+            let mut tagged: Vec<u64> =
+                codes.iter().zip(&order).map(|(&c, &i)| c << 32 | u64::from(i)).collect();
+            radsort::sort_by_key(&mut tagged, |&t| (t >> 32) as u32);
+            let mut starts: Vec<usize> = (0..tagged.len())
+                .filter(|&k| k == 0 || tagged[k - 1] >> 32 != tagged[k] >> 32)
+                .collect();
+            starts.push(tagged.len());
+            (tagged.iter().map(|&t| t as u32).collect(), starts)
+        }
         Some(codes) => {
             radsort::sort_by_key(&mut order, |&i| codes[i as usize]);
             runs(&codes, order)
@@ -134,7 +151,8 @@ mod tests {
                 )
             })
             .collect();
-        for voxel in [0.05, 0.2, 1e-9] {
+        // 32-bit keys, 64-bit keys (1e-4: ~3·10¹² cubes), and keys too wide to pack.
+        for voxel in [0.05, 0.2, 1e-4, 1e-9] {
             let expected = by_map(&points, voxel);
             assert_eq!(voxel_centroids(&points, voxel), expected, "{voxel}");
             assert_eq!(voxel_count(&points, voxel), expected.len(), "{voxel}");
