@@ -149,8 +149,11 @@ impl Grid {
             .sum::<f64>()
             .sqrt();
         let mut radius = self.cell * 2.0 / 3.0;
+        // One buffer for every attempt, sized for a first ball's few dozen points (growing it
+        // push by push was a quarter of the normals' neighbour searches).
+        let mut found: Vec<(usize, f64)> = Vec::with_capacity(64);
         loop {
-            let mut found: Vec<(usize, f64)> = Vec::new();
+            found.clear();
             let r2 = radius * radius;
             self.scan(p, radius, |i, r, bound| {
                 let d2 = (r[0] - q[0]).powi(2) + (r[1] - q[1]).powi(2) + (r[2] - q[2]).powi(2);
