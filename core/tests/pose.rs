@@ -9,6 +9,14 @@ use sgreg_core::pose::{
 };
 use sgreg_core::{Matrix3, Point3};
 
+/// The 4-DoF transform of `yaw` radians about +z, then translation `t` (metres).
+fn yaw_transform(t: [f32; 3], yaw: f32) -> sgreg_core::pose::Transform {
+    sgreg_core::pose::Transform::from_parts(
+        nalgebra::Translation3::new(t[0], t[1], t[2]),
+        sgreg_core::pose::yaw_rotation(yaw),
+    )
+}
+
 fn apply(t: &sgreg_core::pose::Transform, points: &[Point3<f32>]) -> Vec<Point3<f32>> {
     points.iter().map(|p| t * p).collect()
 }
@@ -62,10 +70,7 @@ fn gnc_returns_the_weights_of_its_last_solve() {
     // 12 inliers with a few mm of deterministic noise and 8 outliers; the transform GNC returns
     // must be the weighted solve of the weights it returns, whether it stops on convergence or
     // on its iteration limit (0, 1, 2 or 5 iterations).
-    let t = sgreg_core::pose::Transform::from_parts(
-        nalgebra::Translation3::new(1.0, -2.0, 0.3),
-        sgreg_core::pose::yaw_rotation(0.7),
-    );
+    let t = yaw_transform([1.0, -2.0, 0.3], 0.7);
     let src: Vec<Point3<f32>> = (0..20)
         .map(|i| {
             let f = i as f32;
@@ -230,10 +235,7 @@ fn mahalanobis_forgives_error_along_an_elongated_object() {
 /// give the shifted pairs room (their boxes disagree) and the exact ones 0.1 m, it is not.
 #[test]
 fn per_pair_bounds_keep_loose_pairs_from_pulling_the_pose() {
-    let t = sgreg_core::pose::Transform::from_parts(
-        nalgebra::Translation3::new(1.0, -2.0, 0.1),
-        sgreg_core::pose::yaw_rotation(0.4),
-    );
+    let t = yaw_transform([1.0, -2.0, 0.1], 0.4);
     let src: Vec<Point3<f32>> = (0..12)
         .map(|i| {
             let a = i as f32 * 0.52;

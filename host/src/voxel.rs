@@ -20,8 +20,9 @@ fn cube_keys(points: &[Point3<f32>], voxel: f64) -> Vec<[i64; 3]> {
 /// mixed-radix number `((x − x₀) · n_y + (y − y₀)) · n_z + (z − z₀)` over the cloud's own
 /// spans `n`, so it has as few significant bytes as the cloud's extent allows (the radix sort
 /// skips the bytes that are the same in every key: three passes for a room at 5 cm, two for a
-/// node). `None` when the spans' product does not fit in 64 bits.
-fn packed(keys: &[[i64; 3]]) -> Option<Vec<u64>> {
+/// node). Also returns that product, which every number is below. `None` when the product
+/// does not fit in 64 bits.
+fn packed(keys: &[[i64; 3]]) -> Option<(Vec<u64>, u64)> {
     let mut lo = [i64::MAX; 3];
     let mut hi = [i64::MIN; 3];
     for k in keys {
@@ -31,58 +32,55 @@ fn packed(keys: &[[i64; 3]]) -> Option<Vec<u64>> {
         }
     }
     if keys.is_empty() {
-        return Some(Vec::new());
+        return Some((Vec::new(), 0));
     }
     let span = |a: usize| hi[a].abs_diff(lo[a]).checked_add(1);
     let (ny, nz) = (span(1)?, span(2)?);
-    span(0)?.checked_mul(ny)?.checked_mul(nz)?;
-    Some(
-        keys.iter()
-            .map(|k| {
-                let axis = |a: usize| k[a].abs_diff(lo[a]);
-                (axis(0) * ny + axis(1)) * nz + axis(2)
-            })
-            .collect(),
-    )
+    let cubes = span(0)?.checked_mul(ny)?.checked_mul(nz)?;
+    let codes = keys
+        .iter()
+        .map(|k| {
+            let axis = |a: usize| k[a].abs_diff(lo[a]);
+            (axis(0) * ny + axis(1)) * nz + axis(2)
+        })
+        .collect();
+    Some((codes, cubes))
 }
 
-/// `order` (input indices already sorted by key, equal keys in input order) with where each
-/// key's run starts in it (the length appended).
-fn runs<K: PartialEq>(keys: &[K], order: Vec<u32>) -> (Vec<u32>, Vec<usize>) {
-    let key = |k: usize| &keys[order[k] as usize];
-    let mut starts: Vec<usize> =
-        (0..order.len()).filter(|&k| k == 0 || key(k - 1) != key(k)).collect();
-    starts.push(order.len());
-    (order, starts)
+/// Where each run of equal keys starts among `len` sorted positions (`key(k)`: the key at
+/// position `k`), the length appended.
+fn run_starts<K: PartialEq>(len: usize, key: impl Fn(usize) -> K) -> Vec<usize> {
+    let mut starts: Vec<usize> = (0..len).filter(|&k| k == 0 || key(k - 1) != key(k)).collect();
+    starts.push(len);
+    starts
 }
 
-/// [`runs`] of the points' cubes: cubes in key order, each cube's points in input order. All
-/// sorts are stable, so equal keys keep input order. Packed keys go through `radsort`'s radix
-/// sort (a few passes over the bytes; a comparison sort was most of every voxelisation): when
-/// they fit 32 bits, as `key << 32 | index` words sorted by their upper half, so each pass
-/// reads the key it moves instead of looking it up by index; a cloud too wide to pack sorts
-/// the keys themselves.
+/// The points' indices sorted by cube, with [`run_starts`] of the cubes: cubes in key order,
+/// each cube's points in input order. All sorts are stable, so equal keys keep input order.
+/// Packed keys go through `radsort`'s radix sort (a few passes over the bytes; a comparison
+/// sort was most of every voxelisation): when they fit 32 bits, as `key << 32 | index` words
+/// sorted by their upper half, so each pass reads the key it moves instead of looking it up by
+/// index; a cloud too wide to pack sorts the keys themselves.
 fn by_cube(points: &[Point3<f32>], voxel: f64) -> (Vec<u32>, Vec<usize>) {
     let keys = cube_keys(points, voxel);
     let mut order: Vec<u32> = (0..points.len() as u32).collect();
     match packed(&keys) {
-        Some(codes) if codes.iter().all(|&c| c <= u64::from(u32::MAX)) => {
+        Some((codes, cubes)) if cubes <= 1 << 32 => {
             let mut tagged: Vec<u64> =
                 codes.iter().zip(&order).map(|(&c, &i)| c << 32 | u64::from(i)).collect();
             radsort::sort_by_key(&mut tagged, |&t| (t >> 32) as u32);
-            let mut starts: Vec<usize> = (0..tagged.len())
-                .filter(|&k| k == 0 || tagged[k - 1] >> 32 != tagged[k] >> 32)
-                .collect();
-            starts.push(tagged.len());
+            let starts = run_starts(tagged.len(), |k| tagged[k] >> 32);
             (tagged.iter().map(|&t| t as u32).collect(), starts)
         }
-        Some(codes) => {
+        Some((codes, _)) => {
             radsort::sort_by_key(&mut order, |&i| codes[i as usize]);
-            runs(&codes, order)
+            let starts = run_starts(order.len(), |k| codes[order[k] as usize]);
+            (order, starts)
         }
         None => {
             order.sort_by_key(|&i| keys[i as usize]);
-            runs(&keys, order)
+            let starts = run_starts(order.len(), |k| keys[order[k] as usize]);
+            (order, starts)
         }
     }
 }
@@ -108,7 +106,7 @@ pub fn voxel_centroids(points: &[Point3<f32>], voxel: f64) -> Vec<Point3<f64>> {
 pub fn voxel_count(points: &[Point3<f32>], voxel: f64) -> usize {
     let keys = cube_keys(points, voxel);
     match packed(&keys) {
-        Some(mut codes) => {
+        Some((mut codes, _)) => {
             radsort::sort(&mut codes);
             codes.dedup();
             codes.len()
