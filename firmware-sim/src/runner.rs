@@ -149,12 +149,27 @@ fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// Builds the firmware image for `board`; its path.
+/// The firmware's target directory: `.ci/run` builds the MPS2-AN386 image there before the
+/// tests, so the runner's build of it is a no-op, and the Netduino image reuses every
+/// dependency built for it. (Not the workspace's `target/`: an outer `cargo test` holds that
+/// directory's lock while the tests run.)
+const FIRMWARE_TARGET_DIR: &str = "target/firmware";
+
+/// Builds the firmware image for `board`; the path of a copy of it that only this board's
+/// builds write.
+///
+/// Both boards build into [`FIRMWARE_TARGET_DIR`] and so into one output path; an exclusive
+/// lock on a file there, held from the build until the image is copied out, keeps runners
+/// started at the same time (the two firmware tests) from copying each other's image.
 fn build_firmware(board: Board) -> Result<PathBuf> {
     let root = workspace_root();
-    // A target directory per board: the outer cargo may hold the workspace's lock, and the
-    // two layouts must not overwrite each other.
-    let target_dir = root.join("target").join(format!("firmware-{}", board.machine()));
+    let target_dir = root.join(FIRMWARE_TARGET_DIR);
+    std::fs::create_dir_all(&target_dir)
+        .with_context(|| format!("creating {}", target_dir.display()))?;
+    let lock_path = target_dir.join("sgreg-runner.lock");
+    let lock = std::fs::File::create(&lock_path)
+        .with_context(|| format!("creating {}", lock_path.display()))?;
+    lock.lock().with_context(|| format!("locking {}", lock_path.display()))?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut build = Process::new(cargo);
     build
@@ -167,7 +182,12 @@ fn build_firmware(board: Board) -> Result<PathBuf> {
     }
     let status = build.status().context("running cargo build for the firmware")?;
     ensure!(status.success(), "the firmware build for {} failed", board.machine());
-    Ok(target_dir.join("thumbv7em-none-eabihf/release/sgreg-firmware-sim"))
+    let built = target_dir.join("thumbv7em-none-eabihf/release/sgreg-firmware-sim");
+    let image = target_dir.join(format!("sgreg-firmware-sim-{}.elf", board.machine()));
+    std::fs::copy(&built, &image)
+        .with_context(|| format!("copying {} to {}", built.display(), image.display()))?;
+    drop(lock);
+    Ok(image)
 }
 
 /// `(flash, static RAM)` bytes of a cortex-m-rt image: flash holds the vector table, code,

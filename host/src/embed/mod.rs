@@ -10,8 +10,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
-use candle_transformers::models::bert::{BertModel, Config};
 use tokenizers::Tokenizer;
+
+mod bert;
+pub use bert::{Bert, BertConfig};
 
 /// Environment variable naming the model folder.
 pub const MODEL_ENV: &str = "SGREG_MINILM";
@@ -20,7 +22,7 @@ pub const ENCODER_NAME: &str = "sentence-transformers/all-MiniLM-L6-v2 (mean poo
 
 /// A loaded sentence encoder.
 pub struct LabelEmbedder {
-    model: BertModel,
+    model: Bert,
     tokenizer: Tokenizer,
     device: Device,
 }
@@ -62,7 +64,7 @@ impl LabelEmbedder {
     pub fn load(dir: &Path) -> Result<Self> {
         let device = Device::Cpu;
         let config_path = dir.join("config.json");
-        let config: Config = serde_json::from_str(
+        let config: BertConfig = serde_json::from_str(
             &std::fs::read_to_string(&config_path)
                 .with_context(|| format!("reading {}", config_path.display()))?,
         )
@@ -76,7 +78,7 @@ impl LabelEmbedder {
             .with_context(|| format!("reading {}", weights_path.display()))?;
         let vb = VarBuilder::from_buffered_safetensors(bytes, DType::F32, &device)
             .with_context(|| format!("loading {}", weights_path.display()))?;
-        let model = BertModel::load(vb, &config).context("building the BERT model")?;
+        let model = Bert::load(vb, &config).context("building the BERT model")?;
         Ok(Self { model, tokenizer, device })
     }
 
@@ -94,8 +96,7 @@ impl LabelEmbedder {
             encodings.iter().map(|e| e.get_attention_mask().to_vec()).collect();
         let ids = Tensor::new(ids, &self.device)?;
         let mask = Tensor::new(mask, &self.device)?;
-        let token_types = ids.zeros_like()?;
-        let hidden = self.model.forward(&ids, &token_types, Some(&mask))?; // [batch, tokens, 384]
+        let hidden = self.model.forward(&ids, &mask)?; // [batch, tokens, 384]
         let mask_f = mask.to_dtype(DType::F32)?.unsqueeze(2)?; // [batch, tokens, 1]
         let summed = hidden.broadcast_mul(&mask_f)?.sum(1)?; // [batch, 384]
         let counts = mask_f.sum(1)?; // [batch, 1]
