@@ -172,51 +172,69 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
 /// Core numbers and the peeling order (smallest-last: each vertex has at most its core number
 /// of neighbours after it in the order; ties go to the lowest index).
 ///
-/// Each step takes the first vertex of least remaining degree, found through the minimum of
-/// each 64-vertex block, and decrements its live neighbours' degrees. On the dense graphs max
-/// clique meets here (thousands of vertices, degree ~1000) this is faster than the bucket
-/// queue of Batagelj–Zaversnik, whose per-edge bucket swaps are dependent random accesses:
-/// here a decrement is two independent writes.
+/// The live degrees are kept bit-sliced: bit `b` of every vertex's degree in one bitset, so
+/// removing a vertex subtracts its live-neighbour word from each 64-vertex word of counters
+/// (a borrow chain over a few slices) and the least degree is found by narrowing the live set
+/// from the top slice down. On the dense graphs max clique meets here (thousands of vertices,
+/// degree ~1000) that is a few word operations per 64 vertices instead of one scattered
+/// decrement per edge, which the bucket queue of Batagelj–Zaversnik also pays.
 fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
-    const GONE: u32 = u32::MAX;
-    let n = graph.len();
-    // Removed vertices hold GONE, so they never win a minimum.
-    let mut degree: Vec<u32> = (0..n).map(|v| graph.degree(v) as u32).collect();
-    let block_min = |degree: &[u32], b: usize| {
-        degree[b * 64..(b * 64 + 64).min(degree.len())].iter().copied().min().unwrap_or(GONE)
+    let (n, words) = (graph.len(), graph.words());
+    let largest = (0..n).map(|v| graph.degree(v)).max().unwrap_or(0);
+    let slices = (usize::BITS - largest.leading_zeros()).max(1) as usize;
+    // Word w of slice b holds bit b of the degrees of vertices 64·w … 64·w + 63.
+    let mut degree_bits = vec![0u64; slices * words];
+    for v in 0..n {
+        let degree = graph.degree(v);
+        for b in 0..slices {
+            if degree >> b & 1 == 1 {
+                degree_bits[b * words + v / 64] |= 1 << (v % 64);
+            }
+        }
+    }
+    let degree_of = |bits: &[u64], v: usize| {
+        (0..slices).map(|b| ((bits[b * words + v / 64] >> (v % 64) & 1) as usize) << b).sum()
     };
-    let mut least_in_block: Vec<u32> = (0..n.div_ceil(64)).map(|b| block_min(&degree, b)).collect();
     let mut core = vec![0usize; n];
     let mut order = Vec::with_capacity(n);
     let mut alive = full_set(n);
-    let mut live_neighbours = vec![0u64; graph.words()];
+    let mut least = vec![0u64; words];
+    let mut narrower = vec![0u64; words];
     let mut level = 0usize;
     for _ in 0..n {
-        // The first block holding the least degree, then the first vertex in it.
-        let Some(least) = least_in_block.iter().copied().min() else { break };
-        let Some(block) = least_in_block.iter().position(|&d| d == least) else { break };
-        let Some(v) = (block * 64..n).find(|&v| degree[v] == least) else { break };
-        level = level.max(least as usize);
-        core[v] = level;
-        order.push(v);
-        degree[v] = GONE;
-        alive[v / 64] &= !(1 << (v % 64));
-        for ((m, r), a) in live_neighbours.iter_mut().zip(graph.row(v)).zip(&alive) {
-            *m = r & a;
-        }
-        // Block w of the degrees is word w of the neighbour bits: one minimum update per word.
-        for ((&word, degrees), least) in
-            live_neighbours.iter().zip(degree.chunks_mut(64)).zip(&mut least_in_block)
-        {
-            let mut rest = word;
-            while rest != 0 {
-                let d = &mut degrees[rest.trailing_zeros() as usize];
-                *d -= 1;
-                *least = (*least).min(*d);
-                rest &= rest - 1;
+        // The live vertices of least degree: keep those with a 0 in each slice, top down,
+        // whenever any live candidate has one.
+        least.copy_from_slice(&alive);
+        for slice in degree_bits.chunks_exact(words).rev() {
+            let mut any = 0;
+            for ((z, &c), &d) in narrower.iter_mut().zip(&least).zip(slice) {
+                *z = c & !d;
+                any |= *z;
+            }
+            if any != 0 {
+                std::mem::swap(&mut least, &mut narrower);
             }
         }
-        least_in_block[block] = block_min(&degree, block);
+        let Some(w) = least.iter().position(|&x| x != 0) else { break };
+        let v = w * 64 + least[w].trailing_zeros() as usize;
+        level = level.max(degree_of(&degree_bits, v));
+        core[v] = level;
+        order.push(v);
+        alive[v / 64] &= !(1 << (v % 64));
+        // Each live neighbour's degree drops by one: subtract the neighbour word, slice by
+        // slice, while any borrow is left (live neighbours have degree ≥ 1: no underflow).
+        for (w, (&row, &live)) in graph.row(v).iter().zip(&alive).enumerate() {
+            let mut borrow = row & live;
+            for b in 0..slices {
+                if borrow == 0 {
+                    break;
+                }
+                let bits = &mut degree_bits[b * words + w];
+                let before = *bits;
+                *bits = before ^ borrow;
+                borrow &= !before;
+            }
+        }
     }
     (core, order)
 }
@@ -454,4 +472,44 @@ fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
         }
     }
     (order, colours)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Smallest-last by definition: repeatedly the live vertex of least live degree (lowest
+    /// index on ties); its core number is the largest such degree so far.
+    fn smallest_last(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
+        let n = graph.len();
+        let mut alive = vec![true; n];
+        let (mut core, mut order, mut level) = (vec![0; n], Vec::new(), 0);
+        for _ in 0..n {
+            let live_degree =
+                |v: usize| (0..n).filter(|&u| alive[u] && graph.has_edge(u, v)).count();
+            let v = (0..n).filter(|&v| alive[v]).min_by_key(|&v| (live_degree(v), v)).unwrap();
+            level = level.max(live_degree(v));
+            core[v] = level;
+            order.push(v);
+            alive[v] = false;
+        }
+        (core, order)
+    }
+
+    #[test]
+    fn degeneracy_is_the_smallest_last_order_across_word_edges_and_densities() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for (n, density) in [(0, 0.5), (1, 0.5), (63, 0.1), (64, 0.9), (65, 0.5), (130, 0.3)] {
+            let mut graph = BitGraph::new(n);
+            for a in 0..n {
+                for b in a + 1..n {
+                    if rng.random::<f64>() < density {
+                        graph.add_edge(a, b);
+                    }
+                }
+            }
+            assert_eq!(degeneracy(&graph), smallest_last(&graph), "n = {n}, density {density}");
+        }
+    }
 }
