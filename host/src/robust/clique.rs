@@ -180,12 +180,12 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
 /// decrement per edge, which the bucket queue of Batagelj–Zaversnik also pays.
 fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
     let (n, words) = (graph.len(), graph.words());
-    let largest = (0..n).map(|v| graph.degree(v)).max().unwrap_or(0);
+    let degrees: Vec<usize> = (0..n).map(|v| graph.degree(v)).collect();
+    let largest = degrees.iter().copied().max().unwrap_or(0);
     let slices = (usize::BITS - largest.leading_zeros()).max(1) as usize;
     // Word w of slice b holds bit b of the degrees of vertices 64·w … 64·w + 63.
     let mut degree_bits = vec![0u64; slices * words];
-    for v in 0..n {
-        let degree = graph.degree(v);
+    for (v, &degree) in degrees.iter().enumerate() {
         for b in 0..slices {
             if degree >> b & 1 == 1 {
                 degree_bits[b * words + v / 64] |= 1 << (v % 64);
