@@ -11,7 +11,7 @@ use sgreg_core::pose::{
 };
 
 use super::clique::{Clique, max_clique};
-use super::compat::compatibility_graph;
+use super::compat::compatibility_graphs;
 use super::verify::{Cloud, VERIFY_VOXEL_M, verification_score};
 use crate::metrics::to_f64;
 use crate::pipeline::ms;
@@ -160,13 +160,15 @@ pub fn solve_verified(
     let mut best: Option<(f64, Transform, Vec<bool>)> = None;
     let mut largest: Vec<usize> = Vec::new();
     let mut exact = true;
-    for &delta in &config.deltas {
-        let t_graph = Instant::now();
-        let graph = compatibility_graph(src, reference, 2.0 * delta, config.parallel);
-        timing.graph_ms += ms(t_graph);
+    // Every level's graph from one pass over the pairs (the distances are shared).
+    let t_graph = Instant::now();
+    let thresholds: Vec<f32> = config.deltas.iter().map(|delta| 2.0 * delta).collect();
+    let graphs = compatibility_graphs(src, reference, &thresholds, config.parallel);
+    timing.graph_ms += ms(t_graph);
+    for graph in &graphs {
         let t_clique = Instant::now();
         let Clique { vertices, exact: level_exact, .. } =
-            max_clique(&graph, &known, config.node_limit);
+            max_clique(graph, &known, config.node_limit);
         timing.clique_ms += ms(t_clique);
         exact &= level_exact;
         if vertices.len() > largest.len() {

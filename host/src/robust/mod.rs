@@ -14,5 +14,5 @@ pub mod verify;
 
 pub use bitgraph::BitGraph;
 pub use clique::{Clique, core_numbers, is_clique, max_clique};
-pub use compat::compatibility_graph;
+pub use compat::{compatibility_graph, compatibility_graphs};
 pub use hybrid::{HybridConfig, HybridResult, SolvePath, Timing, solve, solve_verified};
