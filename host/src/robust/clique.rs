@@ -14,14 +14,16 @@ use super::bitgraph::{BitGraph, ones};
 /// Word operations allowed for the many-seed greedy lower bound.
 const GREEDY_BUDGET: usize = 40_000_000;
 /// Seeds tried after the last improvement of the greedy lower bound by degree (cheap, usually
-/// right on synthetic sets) and by core number (the fallback for weak bounds). On the dense
-/// synthetic sets each degree seed costs a whole greedy pass (an N = 2000, 90 % set: 17.4 M
-/// instructions with 32 seeds of patience, 10.3 M with 4); over corr-bench's 65 clique calls 4
-/// made none dearer (695.5 M → 620.5 M in all) and every clique the same size. The second
-/// only seeds the search on dense real graphs, whose colouring root finds the maximum clique
-/// in its first subproblem anyway: on the 3DMatch FPFH set 256 seeds (bound 283) took 32 % more
-/// instructions in all than 8 (bound 73), for the same 128 branched vertices.
+/// right on synthetic sets). On the dense synthetic sets each seed costs a whole greedy pass
+/// (an N = 2000, 90 % set: 17.4 M instructions with 32 seeds of patience, 10.3 M with 4); over
+/// corr-bench's 65 clique calls 4 made none dearer (695.5 M → 620.5 M in all) and every clique
+/// the same size.
 const DEGREE_PATIENCE: usize = 4;
+/// Seeds tried after the last improvement of the greedy lower bound by core number (the
+/// fallback for weak bounds). It only seeds the search on dense real graphs, whose colouring
+/// root finds the maximum clique in its first subproblem anyway: on the 3DMatch FPFH set 256
+/// seeds (bound 283) took 32 % more instructions in all than 8 (bound 73), for the same 128
+/// branched vertices.
 const CORE_PATIENCE: usize = 8;
 
 /// A maximum clique and how it was found.

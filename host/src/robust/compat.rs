@@ -2,8 +2,9 @@
 //! a rigid motion could map both, i.e. `| |p_i − p_j| − |q_i − q_j| | < threshold`.
 //!
 //! Only the upper triangle is computed (64 candidates per output word, eight per vector step;
-//! a pyramid's thresholds share one pass over the pairs); the lower triangle is filled by transposing 64 × 64 bit blocks, which costs a
-//! few hundred word operations per block instead of one write per edge.
+//! a pyramid's thresholds share one pass over the pairs); the lower triangle is filled by
+//! transposing 64 × 64 bit blocks, which costs a few hundred word operations per block
+//! instead of one write per edge.
 
 use nalgebra::Point3;
 use rayon::prelude::*;
@@ -47,7 +48,8 @@ pub fn compatibility_graphs(
             row.push(bits);
         }
     }
-    let fill = |(i, row): (usize, &mut Vec<&mut [u64]>)| upper_rows(&points, i, thresholds, row);
+    let limits: Vec<f32x8> = thresholds.iter().map(|&t| f32x8::splat(t)).collect();
+    let fill = |(i, row): (usize, &mut Vec<&mut [u64]>)| upper_rows(&points, i, &limits, row);
     if parallel {
         rows.par_iter_mut().enumerate().for_each(fill);
     } else {
@@ -84,25 +86,24 @@ impl Soa {
         Self { n, p: split(&src[..n]), q: split(&reference[..n]) }
     }
 
-    /// Coordinate `axis` of point `i` of `side`.
+    /// The coordinates of point `i` of `side`.
     fn at(side: &[Vec<f32x8>; 3], i: usize) -> [f32; 3] {
         std::array::from_fn(|axis| side[axis][i / 8].as_array()[i % 8])
     }
 }
 
-/// Writes the bits `j > i` of row `i` of each threshold's graph (`rows[k]` for
-/// `thresholds[k]`); words before `i`'s own stay zero.
+/// Writes the bits `j > i` of row `i` of each threshold's graph (`rows[k]` for the threshold
+/// `limits[k]`, splat over the lanes); words before `i`'s own stay zero.
 ///
 /// Eight candidates per step in explicit vectors (`wide`), and each comparison with a
 /// threshold packed by one movemask: the compiler's vectorisation of the scalar loop packed
 /// the bits one shift and or at a time, which cost more than the two square roots.
-fn upper_rows(points: &Soa, i: usize, thresholds: &[f32], rows: &mut [&mut [u64]]) {
+fn upper_rows(points: &Soa, i: usize, limits: &[f32x8], rows: &mut [&mut [u64]]) {
     let n = points.n;
     let (p, q) = (&points.p, &points.q);
     let (pi, qi) = (Soa::at(p, i), Soa::at(q, i));
     let (pi, qi) = (pi.map(f32x8::splat), qi.map(f32x8::splat));
-    let limits: Vec<f32x8> = thresholds.iter().map(|&t| f32x8::splat(t)).collect();
-    let mut packed = vec![0u64; thresholds.len()];
+    let mut packed = vec![0u64; limits.len()];
     for w in i / 64..n.div_ceil(64) {
         packed.fill(0);
         for step in 0..8 {
@@ -112,7 +113,7 @@ fn upper_rows(points: &Soa, i: usize, thresholds: &[f32], rows: &mut [&mut [u64]
             let dp = (dx * dx + dy * dy + dz * dz).sqrt();
             let dq = (ex * ex + ey * ey + ez * ez).sqrt();
             let gap = (dp - dq).abs();
-            for (bits, &limit) in packed.iter_mut().zip(&limits) {
+            for (bits, &limit) in packed.iter_mut().zip(limits) {
                 *bits |= u64::from(gap.simd_lt(limit).to_bitmask()) << (8 * step);
             }
         }
