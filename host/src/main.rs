@@ -73,13 +73,13 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },
-    /// Register a source scene onto a reference scene: estimate T_ref_src (coarse).
+    /// Register a source scene onto a reference scene: estimate T_ref_src (coarse or dense).
     ///
     /// Each scene folder may hold the interchange layout (nodes.csv + points.ply) or FM-Fusion's
     /// output (instance_info.txt, instance_box.txt, NNNN.ply); the layout is detected. Prints the
     /// node matches and the 4×4 T_ref_src; with --gt, also its error against that ground truth.
-    /// Exits 1 when the registration is not accepted (fewer than 5 GNC inliers, or GNC kept
-    /// under 80 % of its input).
+    /// Exits 1 when the registration is not accepted: coarse, fewer than 4 GNC inlier matches
+    /// whose boxes agree (center bound ≤ 0.2 m); dense, fewer than 30 inlier correspondences.
     Register {
         /// Source scene folder (the map to move).
         src: PathBuf,
