@@ -62,7 +62,7 @@ pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique 
         best = known.to_vec();
     }
     let mut in_core = k_core(graph, &degree, best.len());
-    // The smallest-last order of the whole graph, when core numbers were needed.
+    // The peeling order of the whole graph, when core numbers were needed.
     let mut peeling = None;
     if in_core.iter().filter(|&&m| m).count() > 2 * best.len() {
         // The bound is weak next to the core it leaves (dense real FPFH graphs): greedy again
@@ -89,7 +89,7 @@ pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique 
                 search.solve_per_vertex(graph, &order);
             }
             // A weak bound on a large core: renumber the core densest first (the reverse of
-            // its smallest-last order) so that greedy colouring in index order is tight, and
+            // its peeling order) so that greedy colouring in index order is tight, and
             // branch on the vertices that colouring leaves above the bound. The whole graph's
             // peeling order restricted to the core is a peeling order of the core.
             Some(peeling) => {
@@ -174,15 +174,23 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
     degeneracy(graph).0
 }
 
-/// Core numbers and the peeling order (smallest-last: each vertex has at most its core number
-/// of neighbours after it in the order; ties go to the lowest index).
+/// Core numbers and a peeling order: each vertex has at most its core number of neighbours
+/// after it in the order.
+///
+/// Peeled in batches, as the k-core decomposition defines the cores: at level `k` every live
+/// vertex of live degree ≤ `k` leaves at once (in index order), again until none is left, and
+/// then `k` rises to the least live degree. Each batch's vertices have core number `k`, so the
+/// core numbers are exact; only the order inside a level differs from the one-at-a-time
+/// smallest-last order. On the 3DMatch FPFH set (5,678 vertices) that is 698 batches instead of
+/// 5,678 searches for the least degree, and the colouring in the reverse order leaves 124
+/// vertices above the maximum clique against 128.
 ///
 /// The live degrees are kept bit-sliced: bit `b` of every vertex's degree in one bitset, so
 /// removing a vertex subtracts its live-neighbour word from each 64-vertex word of counters
-/// (a borrow chain over a few slices) and the least degree is found by narrowing the live set
-/// from the top slice down. On the dense graphs max clique meets here (thousands of vertices,
-/// degree ~1000) that is a few word operations per 64 vertices instead of one scattered
-/// decrement per edge, which the bucket queue of Batagelj–Zaversnik also pays.
+/// (a borrow chain over a few slices), and a batch is one bit-sliced comparison with `k`. On
+/// the dense graphs max clique meets here (thousands of vertices, degree ~1000) that is a few
+/// word operations per 64 vertices instead of one scattered decrement per edge, which the
+/// bucket queue of Batagelj–Zaversnik also pays.
 fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
     let (n, words) = (graph.len(), graph.words());
     let degrees: Vec<usize> = (0..n).map(|v| graph.degree(v)).collect();
@@ -197,47 +205,79 @@ fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
             }
         }
     }
-    let degree_of = |bits: &[u64], v: usize| {
-        (0..slices).map(|b| ((bits[b * words + v / 64] >> (v % 64) & 1) as usize) << b).sum()
-    };
     let mut core = vec![0usize; n];
     let mut order = Vec::with_capacity(n);
     let mut alive = full_set(n);
-    let mut least = vec![0u64; words];
+    let mut batch = vec![0u64; words];
     let mut narrower = vec![0u64; words];
+    let mut less = vec![0u64; words];
     let mut level = 0usize;
-    for _ in 0..n {
-        // The live vertices of least degree: keep those with a 0 in each slice, top down,
-        // whenever any live candidate has one.
-        least.copy_from_slice(&alive);
-        for slice in degree_bits.chunks_exact(words).rev() {
-            let mut any = 0;
-            for ((z, &c), &d) in narrower.iter_mut().zip(&least).zip(slice) {
-                *z = c & !d;
-                any |= *z;
-            }
-            if any != 0 {
-                std::mem::swap(&mut least, &mut narrower);
+    while order.len() < n {
+        // The live vertices of degree ≤ level: bit-sliced `degree < level` or `== level`, top
+        // slice down (`batch` holds the `==` so far). A level above every degree's slices
+        // takes every live vertex.
+        batch.copy_from_slice(&alive);
+        less.fill(0);
+        if level >> slices == 0 {
+            for (b, slice) in degree_bits.chunks_exact(words).enumerate().rev() {
+                if level >> b & 1 == 1 {
+                    for ((l, e), &d) in less.iter_mut().zip(&mut batch).zip(slice) {
+                        *l |= *e & !d;
+                        *e &= d;
+                    }
+                } else {
+                    for (e, &d) in batch.iter_mut().zip(slice) {
+                        *e &= !d;
+                    }
+                }
             }
         }
-        let Some(w) = least.iter().position(|&x| x != 0) else { break };
-        let v = w * 64 + least[w].trailing_zeros() as usize;
-        level = level.max(degree_of(&degree_bits, v));
-        core[v] = level;
-        order.push(v);
-        alive[v / 64] &= !(1 << (v % 64));
-        // Each live neighbour's degree drops by one: subtract the neighbour word, slice by
-        // slice, while any borrow is left (live neighbours have degree ≥ 1: no underflow).
-        for (w, (&row, &live)) in graph.row(v).iter().zip(&alive).enumerate() {
-            let mut borrow = row & live;
-            for b in 0..slices {
-                if borrow == 0 {
-                    break;
+        let mut any = 0;
+        for (e, &l) in batch.iter_mut().zip(&less) {
+            *e |= l;
+            any |= *e;
+        }
+        if any == 0 {
+            // Nothing left at this level: the next is the least live degree. Keep the live
+            // vertices with a 0 in each slice, top down, whenever any live candidate has one;
+            // what remains has that least degree, and is the next batch.
+            batch.copy_from_slice(&alive);
+            for slice in degree_bits.chunks_exact(words).rev() {
+                let mut any = 0;
+                for ((z, &c), &d) in narrower.iter_mut().zip(&batch).zip(slice) {
+                    *z = c & !d;
+                    any |= *z;
                 }
-                let bits = &mut degree_bits[b * words + w];
-                let before = *bits;
-                *bits = before ^ borrow;
-                borrow &= !before;
+                if any != 0 {
+                    std::mem::swap(&mut batch, &mut narrower);
+                }
+            }
+            let Some(v) = ones(&batch).next() else { break };
+            let degree: usize = (0..slices)
+                .map(|b| ((degree_bits[b * words + v / 64] >> (v % 64) & 1) as usize) << b)
+                .sum();
+            level = level.max(degree);
+        }
+        for (a, &b) in alive.iter_mut().zip(&batch) {
+            *a &= !b;
+        }
+        for v in ones(&batch) {
+            core[v] = level;
+            order.push(v);
+            // Each live neighbour's degree drops by one: subtract the neighbour word, slice by
+            // slice, while any borrow is left (a live vertex's count includes every neighbour
+            // of the batch: no underflow).
+            for (w, (&row, &live)) in graph.row(v).iter().zip(&alive).enumerate() {
+                let mut borrow = row & live;
+                for b in 0..slices {
+                    if borrow == 0 {
+                        break;
+                    }
+                    let bits = &mut degree_bits[b * words + w];
+                    let before = *bits;
+                    *bits = before ^ borrow;
+                    borrow &= !before;
+                }
             }
         }
     }
@@ -276,7 +316,7 @@ fn greedy(graph: &BitGraph, order: &[usize], bound: &[usize], patience: usize) -
 }
 
 /// The subgraph induced by `members`, renumbered densest first (the reverse of its own
-/// smallest-last order), with the vertex of `graph` behind each new index.
+/// peeling order), with the vertex of `graph` behind each new index.
 fn ordered_subgraph(graph: &BitGraph, members: &[usize]) -> (BitGraph, Vec<usize>) {
     let plain = graph.induced(members);
     let densest_first: Vec<usize> = degeneracy(&plain).1.into_iter().rev().collect();
@@ -461,7 +501,12 @@ fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
         let mut w = first_word;
         while w < open.len() {
             if open[w] == 0 {
+                // On dense candidate sets a class takes a few vertices and empties the rest of
+                // `open` early: skip the empty words four at a time.
                 w += 1;
+                while open.get(w..w + 4).is_some_and(|q| q[0] | q[1] | q[2] | q[3] == 0) {
+                    w += 4;
+                }
                 continue;
             }
             let bit = open[w].trailing_zeros() as usize;
@@ -484,26 +529,25 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    /// Smallest-last by definition: repeatedly the live vertex of least live degree (lowest
-    /// index on ties); its core number is the largest such degree so far.
-    fn smallest_last(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
+    /// Core numbers by definition: repeatedly remove a live vertex of least live degree; a
+    /// vertex's core number is the largest such degree so far.
+    fn core_by_definition(graph: &BitGraph) -> Vec<usize> {
         let n = graph.len();
         let mut alive = vec![true; n];
-        let (mut core, mut order, mut level) = (vec![0; n], Vec::new(), 0);
+        let (mut core, mut level) = (vec![0; n], 0);
         for _ in 0..n {
             let live_degree =
                 |v: usize| (0..n).filter(|&u| alive[u] && graph.has_edge(u, v)).count();
             let v = (0..n).filter(|&v| alive[v]).min_by_key(|&v| (live_degree(v), v)).unwrap();
             level = level.max(live_degree(v));
             core[v] = level;
-            order.push(v);
             alive[v] = false;
         }
-        (core, order)
+        core
     }
 
     #[test]
-    fn degeneracy_is_the_smallest_last_order_across_word_edges_and_densities() {
+    fn degeneracy_gives_exact_cores_and_a_peeling_order_across_word_edges_and_densities() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for (n, density) in [(0, 0.5), (1, 0.5), (63, 0.1), (64, 0.9), (65, 0.5), (130, 0.3)] {
             let mut graph = BitGraph::new(n);
@@ -514,7 +558,20 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(degeneracy(&graph), smallest_last(&graph), "n = {n}, density {density}");
+            let (core, order) = degeneracy(&graph);
+            assert_eq!(core, core_by_definition(&graph), "n = {n}, density {density}");
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "a permutation");
+            // Each vertex has at most its core number of neighbours later in the order, and
+            // the core numbers never fall along it.
+            for (k, &v) in order.iter().enumerate() {
+                let later = order[k + 1..].iter().filter(|&&u| graph.has_edge(u, v)).count();
+                assert!(later <= core[v], "n = {n}, density {density}, vertex {v}");
+                if k > 0 {
+                    assert!(core[order[k - 1]] <= core[v]);
+                }
+            }
         }
     }
 }
