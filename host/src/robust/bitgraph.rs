@@ -1,6 +1,8 @@
 //! A dense undirected graph as one bitset row per vertex: `n²/8` bytes (500 KB at n = 2000),
 //! O(n/64) neighbourhood intersections — what branch-and-bound max clique needs.
 
+use wide::u64x2;
+
 /// Undirected graph on vertices `0..n`, adjacency as bit rows.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BitGraph {
@@ -120,10 +122,11 @@ impl BitGraph {
 }
 
 /// Transposes a 64 × 64 bit matrix in place: bit `c` of `a[r]` becomes bit `r` of `a[c]`.
-/// Recursive block swaps (halves, quarters, … single bits): 6 rounds of 32 word swaps, each
-/// round over contiguous runs so that the compiler vectorises it.
+/// Recursive block swaps (halves, quarters, … single bits): 6 rounds of 32 word swaps, two
+/// words per vector step (`wide`: the compiler left the rounds of short runs scalar, and they
+/// were most of every renumbering).
 pub(crate) fn transpose64(a: &mut [u64; 64]) {
-    const MASKS: [(usize, u64); 6] = [
+    const MASKS: [(u32, u64); 6] = [
         (32, 0x0000_0000_FFFF_FFFF),
         (16, 0x0000_FFFF_0000_FFFF),
         (8, 0x00FF_00FF_00FF_00FF),
@@ -131,15 +134,35 @@ pub(crate) fn transpose64(a: &mut [u64; 64]) {
         (2, 0x3333_3333_3333_3333),
         (1, 0x5555_5555_5555_5555),
     ];
+    // Swaps the bits of x at positions with bit j set and those of y at positions with bit j
+    // clear, in both lanes.
+    let swap = |x: &mut u64x2, y: &mut u64x2, j: u32, mask: u64x2| {
+        let t = ((*x >> j) ^ *y) & mask;
+        *y ^= t;
+        *x ^= t << j;
+    };
     for (j, mask) in MASKS {
-        for base in (0..64).step_by(2 * j) {
-            // Swap the bits of a[k] at positions with bit j set and those of a[k + j] at
-            // positions with bit j clear.
-            let (low, high) = a[base..base + 2 * j].split_at_mut(j);
-            for (x, y) in low.iter_mut().zip(high.iter_mut()) {
-                let t = ((*x >> j) ^ *y) & mask;
-                *y ^= t;
-                *x ^= t << j;
+        let mask = u64x2::splat(mask);
+        let step = j as usize;
+        if step >= 2 {
+            // a[k] pairs with a[k + j] for the k with bit j clear; k and k + 1 agree on it.
+            for base in (0..64).step_by(2 * step) {
+                for k in (base..base + step).step_by(2) {
+                    let mut x = u64x2::from_array([a[k], a[k + 1]]);
+                    let mut y = u64x2::from_array([a[k + step], a[k + step + 1]]);
+                    swap(&mut x, &mut y, j, mask);
+                    [a[k], a[k + 1]] = x.to_array();
+                    [a[k + step], a[k + step + 1]] = y.to_array();
+                }
+            }
+        } else {
+            // a[k] pairs with a[k + 1] for even k: lanes (a[k], a[k + 2]) against the odd.
+            for k in (0..64).step_by(4) {
+                let mut x = u64x2::from_array([a[k], a[k + 2]]);
+                let mut y = u64x2::from_array([a[k + 1], a[k + 3]]);
+                swap(&mut x, &mut y, j, mask);
+                [a[k], a[k + 2]] = x.to_array();
+                [a[k + 1], a[k + 3]] = y.to_array();
             }
         }
     }
