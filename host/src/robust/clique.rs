@@ -51,8 +51,8 @@ pub struct Clique {
 /// coloured before it, bounded by their own colouring, peeled to the `b − 1`-core, and, when
 /// neither prunes it, renumbered densest first on its own and searched with colouring bounds.
 /// The numbering decides everything on dense real graphs: on the 3DMatch FPFH set (5,678
-/// vertices, density 0.18) the proof branches on about 130 vertices and expands about 50
-/// search nodes with it, and does not finish in 10⁵ nodes without it.
+/// vertices, density 0.18) the proof branches on 124 vertices and expands 77 search nodes
+/// with it, and does not finish in 10⁵ nodes without it.
 pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique {
     let degree: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
     let mut order: Vec<usize> = (0..graph.len()).collect();
@@ -388,7 +388,7 @@ impl Search {
     /// all vertices, then, from the last colour class down while the colour still exceeds the
     /// best size, each vertex with the vertices coloured before it that it is adjacent to
     /// (the vertices it leaves out are removed for the rest). On the 3DMatch FPFH set this
-    /// branches on about 130 of 5,644 vertices instead of peeling a subproblem for each.
+    /// branches on 124 of its 5,678 vertices instead of peeling a subproblem for each.
     fn solve_coloured(&mut self, graph: &BitGraph) {
         let mut remaining = full_set(graph.len());
         let (order, colours) = colour(graph, &remaining);
