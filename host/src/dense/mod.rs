@@ -118,8 +118,9 @@ pub enum PointFeature {
     /// Fast point feature histograms (33-d).
     Fpfh,
     /// Spin images (48-d, [`spin`]): the default. On the 59 ScanNet pairs they register 58
-    /// (FPFH 57; on the training scenes alone 46 / 46 against 45 / 46), keep 96.6 % of the
-    /// solver's inliers right (FPFH 96.0 %) and cost less to compute.
+    /// (FPFH 56; on the training scenes alone 46 / 46 against 45 / 46), keep 96.6 % of the
+    /// solver's inliers right (FPFH 93.9 %) and take about a sixth of its time per pair
+    /// (whole-pair medians 38–41 ms against 256 ms, one core, 2026-12-20).
     #[default]
     Spin,
 }
