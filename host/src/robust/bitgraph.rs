@@ -75,6 +75,8 @@ impl BitGraph {
     /// order. Works on 64 × 64 bit blocks: gathers a word from each of 64 kept rows, transposes
     /// them, and stores each kept column's word as a word of its new row (the graph is
     /// symmetric): about a thousand word operations per block instead of one write per edge.
+    /// (One write per kept edge cost more even for a subproblem of 856 of 5,678 vertices:
+    /// 191 M against 153 M instructions for the whole exact clique of the 3DMatch set.)
     pub fn induced(&self, vertices: &[usize]) -> Self {
         let vertices: Vec<usize> = vertices.iter().copied().filter(|&v| v < self.n).collect();
         let mut sub = Self::new(vertices.len());
@@ -122,49 +124,43 @@ impl BitGraph {
 }
 
 /// Transposes a 64 × 64 bit matrix in place: bit `c` of `a[r]` becomes bit `r` of `a[c]`.
-/// Recursive block swaps (halves, quarters, … single bits): 6 rounds of 32 word swaps, two
-/// words per vector step (`wide`: the compiler left the rounds of short runs scalar, and they
-/// were most of every renumbering).
+/// Recursive block swaps (halves, quarters, … single bits). Vector `k` holds rows `k` and
+/// `k + 32`, so the halves' swap is done in scalars while loading, and each later round swaps
+/// whole two-lane vectors (`wide`) with constant shifts and no lane shuffles. Over pairs of
+/// adjacent rows instead, every round shuffled lanes: 107–173 ns a transpose against 73 ns
+/// (1 M dependent transposes on this machine), and the exact clique of the 3DMatch set took
+/// 166 M instructions against 151 M.
 pub(crate) fn transpose64(a: &mut [u64; 64]) {
-    const MASKS: [(u32, u64); 6] = [
-        (32, 0x0000_0000_FFFF_FFFF),
-        (16, 0x0000_FFFF_0000_FFFF),
-        (8, 0x00FF_00FF_00FF_00FF),
-        (4, 0x0F0F_0F0F_0F0F_0F0F),
-        (2, 0x3333_3333_3333_3333),
-        (1, 0x5555_5555_5555_5555),
-    ];
-    // Swaps the bits of x at positions with bit j set and those of y at positions with bit j
-    // clear, in both lanes.
-    let swap = |x: &mut u64x2, y: &mut u64x2, j: u32, mask: u64x2| {
-        let t = ((*x >> j) ^ *y) & mask;
-        *y ^= t;
-        *x ^= t << j;
-    };
-    for (j, mask) in MASKS {
-        let mask = u64x2::splat(mask);
-        let step = j as usize;
-        if step >= 2 {
-            // a[k] pairs with a[k + j] for the k with bit j clear; k and k + 1 agree on it.
-            for base in (0..64).step_by(2 * step) {
-                for k in (base..base + step).step_by(2) {
-                    let mut x = u64x2::from_array([a[k], a[k + 1]]);
-                    let mut y = u64x2::from_array([a[k + step], a[k + step + 1]]);
-                    swap(&mut x, &mut y, j, mask);
-                    [a[k], a[k + 1]] = x.to_array();
-                    [a[k + step], a[k + step + 1]] = y.to_array();
-                }
-            }
-        } else {
-            // a[k] pairs with a[k + 1] for even k: lanes (a[k], a[k + 2]) against the odd.
-            for k in (0..64).step_by(4) {
-                let mut x = u64x2::from_array([a[k], a[k + 2]]);
-                let mut y = u64x2::from_array([a[k + 1], a[k + 3]]);
-                swap(&mut x, &mut y, j, mask);
-                [a[k], a[k + 2]] = x.to_array();
-                [a[k + 1], a[k + 3]] = y.to_array();
-            }
-        }
+    let mut v = [u64x2::ZERO; 32];
+    for (k, lanes) in v.iter_mut().enumerate() {
+        let (x, y) = (a[k], a[k + 32]);
+        let t = ((x >> 32) ^ y) & 0x0000_0000_FFFF_FFFF;
+        *lanes = u64x2::from_array([x ^ (t << 32), y ^ t]);
+    }
+    swap_round::<16>(&mut v, 0x0000_FFFF_0000_FFFF);
+    swap_round::<8>(&mut v, 0x00FF_00FF_00FF_00FF);
+    swap_round::<4>(&mut v, 0x0F0F_0F0F_0F0F_0F0F);
+    swap_round::<2>(&mut v, 0x3333_3333_3333_3333);
+    swap_round::<1>(&mut v, 0x5555_5555_5555_5555);
+    for (k, lanes) in v.iter().enumerate() {
+        [a[k], a[k + 32]] = lanes.to_array();
+    }
+}
+
+/// One round of [`transpose64`]: for each vector `k` with bit `J` of `k` clear, swaps the bits
+/// of its rows at positions with bit `J` set with those of vector `k + J`'s rows at positions
+/// with bit `J` clear. The 16 pairs are enumerated without a test, so the compiler unrolls the
+/// round.
+#[inline(always)]
+fn swap_round<const J: u32>(v: &mut [u64x2; 32], mask: u64) {
+    let mask = u64x2::splat(mask);
+    let step = J as usize;
+    for i in 0..16 {
+        let k = (i / step) * 2 * step + i % step;
+        let (x, y) = (v[k], v[k + step]);
+        let t = ((x >> J) ^ y) & mask;
+        v[k + step] = y ^ t;
+        v[k] = x ^ (t << J);
     }
 }
 
