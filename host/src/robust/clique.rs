@@ -49,9 +49,11 @@ pub struct Clique {
 /// neighbours. Otherwise (dense real graphs) the core is renumbered densest first and coloured
 /// once; only the vertices coloured above the bound are branched on, each over its neighbours
 /// coloured before it, bounded by their own colouring, peeled to the `b − 1`-core, and, when
-/// neither prunes it, renumbered densest first on its own and searched with colouring bounds.
+/// neither prunes it, renumbered densest first on its own and searched with colouring bounds
+/// (after the first such search, these wait until the root is done: their union is renumbered
+/// once, and its colouring of each set prunes most of them).
 /// The numbering decides everything on dense real graphs: on the 3DMatch FPFH set (5,678
-/// vertices, density 0.18) the proof branches on 124 vertices and expands 77 search nodes
+/// vertices, density 0.18) the proof branches on 124 vertices and expands 66 search nodes
 /// with it, and does not finish in 10⁵ nodes without it.
 pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique {
     let degree: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
@@ -389,9 +391,14 @@ impl Search {
     /// best size, each vertex with the vertices coloured before it that it is adjacent to
     /// (the vertices it leaves out are removed for the rest). On the 3DMatch FPFH set this
     /// branches on 124 of its 5,678 vertices instead of peeling a subproblem for each.
+    ///
+    /// A subproblem that neither its colouring nor peeling prunes is searched at once while
+    /// only the greedy lower bound is known (the first finds the large clique), and deferred to
+    /// [`Self::solve_deferred`] afterwards.
     fn solve_coloured(&mut self, graph: &BitGraph) {
         let mut remaining = full_set(graph.len());
         let (order, colours) = colour(graph, &remaining);
+        let mut deferred: Vec<(usize, Vec<u64>)> = Vec::new();
         for (&v, &c) in order.iter().zip(&colours).rev() {
             if self.aborted || c <= self.best_len {
                 break;
@@ -402,7 +409,49 @@ impl Search {
             if colours.last().is_some_and(|&c| c >= self.best_len)
                 && peel(graph, &mut candidates, self.best_len)
             {
-                self.solve_renumbered(graph, v, &candidates);
+                if self.found.is_some() {
+                    deferred.push((v, candidates));
+                } else {
+                    self.solve_renumbered(graph, v, &candidates);
+                }
+            }
+        }
+        self.solve_deferred(graph, deferred);
+    }
+
+    /// The subproblems [`Self::solve_coloured`] deferred, each a vertex and its peeled
+    /// candidates. Their candidate sets overlap, so their union is renumbered densest first
+    /// once and each set is coloured in that numbering; only the sets it cannot prune are
+    /// renumbered on their own and searched. On the 3DMatch FPFH set the 11 deferred sets
+    /// (about 500 vertices each) have a union of 575, whose numbering bounds all of them below
+    /// the maximum clique (292–306 against 307): 11 renumberings of their own are saved.
+    fn solve_deferred(&mut self, graph: &BitGraph, deferred: Vec<(usize, Vec<u64>)>) {
+        if deferred.is_empty() {
+            return;
+        }
+        let mut union = vec![0u64; graph.words()];
+        for (_, set) in &deferred {
+            for (u, &x) in union.iter_mut().zip(set) {
+                *u |= x;
+            }
+        }
+        let members: Vec<usize> = ones(&union).collect();
+        let (local, local_order) = ordered_subgraph(graph, &members);
+        let mut position = vec![usize::MAX; graph.len()];
+        for (i, &g) in local_order.iter().enumerate() {
+            position[g] = i;
+        }
+        for (v, set) in deferred {
+            if self.aborted {
+                break;
+            }
+            let mut local_set = vec![0u64; local.words()];
+            for l in ones(&set).map(|g| position[g]) {
+                local_set[l / 64] |= 1 << (l % 64);
+            }
+            let (_, colours) = colour(&local, &local_set);
+            if colours.last().is_some_and(|&c| c >= self.best_len) {
+                self.solve_renumbered(graph, v, &set);
             }
         }
     }
