@@ -51,7 +51,7 @@ pub struct Clique {
 /// coloured before it, bounded by their own colouring, peeled to the `b − 1`-core, and, when
 /// neither prunes it, renumbered densest first on its own and searched with colouring bounds
 /// (after the first such search, these wait until the root is done: their union is renumbered
-/// once, and its colouring of each set prunes most of them).
+/// once, and its colouring of each set prunes most of them before any peeling).
 /// The numbering decides everything on dense real graphs: on the 3DMatch FPFH set (5,678
 /// vertices, density 0.18) the proof branches on 124 vertices and expands 66 search nodes
 /// with it, and does not finish in 10⁵ nodes without it.
@@ -392,8 +392,8 @@ impl Search {
     /// (the vertices it leaves out are removed for the rest). On the 3DMatch FPFH set this
     /// branches on 124 of its 5,678 vertices instead of peeling a subproblem for each.
     ///
-    /// A subproblem that neither its colouring nor peeling prunes is searched at once while
-    /// only the greedy lower bound is known (the first finds the large clique), and deferred to
+    /// A subproblem its colouring does not prune is peeled and searched at once while only the
+    /// greedy lower bound is known (the first finds the large clique), and deferred to
     /// [`Self::solve_deferred`] afterwards.
     fn solve_coloured(&mut self, graph: &BitGraph) {
         let mut remaining = full_set(graph.len());
@@ -406,12 +406,10 @@ impl Search {
             remaining[v / 64] &= !(1 << (v % 64));
             let mut candidates = neighbours_in(graph, v, &remaining);
             let (_, colours) = colour(graph, &candidates);
-            if colours.last().is_some_and(|&c| c >= self.best_len)
-                && peel(graph, &mut candidates, self.best_len)
-            {
+            if colours.last().is_some_and(|&c| c >= self.best_len) {
                 if self.found.is_some() {
                     deferred.push((v, candidates));
-                } else {
+                } else if peel(graph, &mut candidates, self.best_len) {
                     self.solve_renumbered(graph, v, &candidates);
                 }
             }
@@ -419,12 +417,13 @@ impl Search {
         self.solve_deferred(graph, deferred);
     }
 
-    /// The subproblems [`Self::solve_coloured`] deferred, each a vertex and its peeled
-    /// candidates. Their candidate sets overlap, so their union is renumbered densest first
-    /// once and each set is coloured in that numbering; only the sets it cannot prune are
-    /// renumbered on their own and searched. On the 3DMatch FPFH set the 11 deferred sets
-    /// (about 500 vertices each) have a union of 575, whose numbering bounds all of them below
-    /// the maximum clique (292–306 against 307): 11 renumberings of their own are saved.
+    /// The subproblems [`Self::solve_coloured`] deferred, each a vertex and its candidates.
+    /// Their candidate sets overlap, so their union is renumbered densest first once and each
+    /// set is coloured in that numbering; only the sets it cannot prune are peeled, renumbered
+    /// on their own and searched. On the 3DMatch FPFH set the 11 deferred sets (800–900
+    /// vertices each) have a union of 1,366, whose numbering bounds every one of them below the
+    /// maximum clique (292–306 against 307): 11 peelings and renumberings are saved, and the
+    /// whole clique took 148.9 M → 125.5 M instructions.
     fn solve_deferred(&mut self, graph: &BitGraph, deferred: Vec<(usize, Vec<u64>)>) {
         if deferred.is_empty() {
             return;
@@ -441,7 +440,7 @@ impl Search {
         for (i, &g) in local_order.iter().enumerate() {
             position[g] = i;
         }
-        for (v, set) in deferred {
+        for (v, mut set) in deferred {
             if self.aborted {
                 break;
             }
@@ -450,7 +449,9 @@ impl Search {
                 local_set[l / 64] |= 1 << (l % 64);
             }
             let (_, colours) = colour(&local, &local_set);
-            if colours.last().is_some_and(|&c| c >= self.best_len) {
+            if colours.last().is_some_and(|&c| c >= self.best_len)
+                && peel(graph, &mut set, self.best_len)
+            {
                 self.solve_renumbered(graph, v, &set);
             }
         }
