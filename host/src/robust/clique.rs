@@ -404,13 +404,12 @@ impl Search {
                 break;
             }
             remaining[v / 64] &= !(1 << (v % 64));
-            let mut candidates = neighbours_in(graph, v, &remaining);
-            let (_, colours) = colour(graph, &candidates);
-            if colours.last().is_some_and(|&c| c >= self.best_len) {
+            let candidates = neighbours_in(graph, v, &remaining);
+            if self.colouring_may_beat(graph, &candidates) {
                 if self.found.is_some() {
                     deferred.push((v, candidates));
-                } else if peel(graph, &mut candidates, self.best_len) {
-                    self.solve_renumbered(graph, v, &candidates);
+                } else {
+                    self.solve_renumbered(graph, v, candidates);
                 }
             }
         }
@@ -440,7 +439,7 @@ impl Search {
         for (i, &g) in local_order.iter().enumerate() {
             position[g] = i;
         }
-        for (v, mut set) in deferred {
+        for (v, set) in deferred {
             if self.aborted {
                 break;
             }
@@ -448,20 +447,26 @@ impl Search {
             for l in ones(&set).map(|g| position[g]) {
                 local_set[l / 64] |= 1 << (l % 64);
             }
-            let (_, colours) = colour(&local, &local_set);
-            if colours.last().is_some_and(|&c| c >= self.best_len)
-                && peel(graph, &mut set, self.best_len)
-            {
-                self.solve_renumbered(graph, v, &set);
+            if self.colouring_may_beat(&local, &local_set) {
+                self.solve_renumbered(graph, v, set);
             }
         }
     }
 
-    /// Searches the cliques `v` forms with `candidates` (all adjacent to `v`) on their own
-    /// subgraph, renumbered densest first: its colouring bounds are far tighter than in the
-    /// whole graph's numbering.
-    fn solve_renumbered(&mut self, graph: &BitGraph, v: usize, candidates: &[u64]) {
-        let members: Vec<usize> = ones(candidates).collect();
+    /// True when a greedy colouring of `set` leaves room for a clique of the best size in it
+    /// (with the vertex branched on, one larger than the best).
+    fn colouring_may_beat(&self, graph: &BitGraph, set: &[u64]) -> bool {
+        colour(graph, set).1.last().is_some_and(|&c| c >= self.best_len)
+    }
+
+    /// Searches the cliques `v` forms with `candidates` (all adjacent to `v`): peeled to the
+    /// vertices that could still beat the best, then on their own subgraph, renumbered densest
+    /// first, whose colouring bounds are far tighter than in the whole graph's numbering.
+    fn solve_renumbered(&mut self, graph: &BitGraph, v: usize, mut candidates: Vec<u64>) {
+        if !peel(graph, &mut candidates, self.best_len) {
+            return;
+        }
+        let members: Vec<usize> = ones(&candidates).collect();
         let (local, local_order) = ordered_subgraph(graph, &members);
         // v joins every clique of the subproblem: beat best_len − 1 there.
         let (best_len, found) = (self.best_len, self.found.take());
