@@ -57,8 +57,7 @@ pub struct Clique {
 /// with it, and does not finish in 10⁵ nodes without it.
 pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique {
     let degree: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
-    let mut order: Vec<usize> = (0..graph.len()).collect();
-    order.sort_by_key(|&v| (std::cmp::Reverse(degree[v]), v));
+    let mut order = by_descending(&(0..graph.len()).collect::<Vec<_>>(), &degree);
     let mut best = greedy(graph, &order, &degree, DEGREE_PATIENCE);
     if is_clique(graph, known) && known.len() > best.len() {
         best = known.to_vec();
@@ -69,8 +68,9 @@ pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique 
     if in_core.iter().filter(|&&m| m).count() > 2 * best.len() {
         // The bound is weak next to the core it leaves (dense real FPFH graphs): greedy again
         // by core number, which starts from the densest region.
-        let (core, order_by_peeling) = degeneracy(graph);
-        order.sort_by_key(|&v| (std::cmp::Reverse(core[v]), std::cmp::Reverse(degree[v]), v));
+        let (core, order_by_peeling) = degeneracy_from(graph, &degree);
+        // `order` is by degree (ties by index): now by core number, then that.
+        order = by_descending(&order, &core);
         let by_core = greedy(graph, &order, &core, CORE_PATIENCE);
         if by_core.len() > best.len() {
             best = by_core;
@@ -194,8 +194,13 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
 /// word operations per 64 vertices instead of one scattered decrement per edge, which the
 /// bucket queue of Batagelj–Zaversnik also pays.
 fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
+    let degrees: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
+    degeneracy_from(graph, &degrees)
+}
+
+/// [`degeneracy`] given every vertex's degree (`degrees[v]`, as [`BitGraph::degree`]).
+fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usize>) {
     let (n, words) = (graph.len(), graph.words());
-    let degrees: Vec<usize> = (0..n).map(|v| graph.degree(v)).collect();
     let largest = degrees.iter().copied().max().unwrap_or(0);
     let slices = (usize::BITS - largest.leading_zeros()).max(1) as usize;
     // Word w of slice b holds bit b of the degrees of vertices 64·w … 64·w + 63.
@@ -315,6 +320,28 @@ fn greedy(graph: &BitGraph, order: &[usize], bound: &[usize], patience: usize) -
         }
     }
     best
+}
+
+/// `vertices` by descending `key[v]`, ties kept in their order in `vertices`: a stable
+/// counting sort, since the keys (degrees, core numbers) are below the vertex count. The two
+/// comparison sorts it replaced took 3.1 M of the 3DMatch FPFH set's 125 M instructions.
+fn by_descending(vertices: &[usize], key: &[usize]) -> Vec<usize> {
+    let largest = vertices.iter().map(|&v| key[v]).max().unwrap_or(0);
+    // start[k]: where the vertices of key `largest − k` begin.
+    let mut start = vec![0usize; largest + 2];
+    for &v in vertices {
+        start[largest - key[v] + 1] += 1;
+    }
+    for k in 1..start.len() {
+        start[k] += start[k - 1];
+    }
+    let mut sorted = vec![0usize; vertices.len()];
+    for &v in vertices {
+        let slot = &mut start[largest - key[v]];
+        sorted[*slot] = v;
+        *slot += 1;
+    }
+    sorted
 }
 
 /// The subgraph induced by `members`, renumbered densest first (the reverse of its own
