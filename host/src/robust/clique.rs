@@ -663,4 +663,18 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn by_descending_is_the_stable_sort_by_descending_key() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for (n, keys) in [(0, 1), (1, 1), (50, 3), (300, 40), (300, 300)] {
+            let key: Vec<usize> = (0..n).map(|_| rng.random_range(0..keys)).collect();
+            // Any input order: the ties must keep it.
+            let mut vertices: Vec<usize> = (0..n).collect();
+            vertices.sort_by_key(|&v| (v * 37) % n.max(1));
+            let mut expected = vertices.clone();
+            expected.sort_by_key(|&v| std::cmp::Reverse(key[v]));
+            assert_eq!(by_descending(&vertices, &key), expected, "n = {n}, keys < {keys}");
+        }
+    }
 }
