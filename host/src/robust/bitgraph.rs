@@ -61,6 +61,11 @@ impl BitGraph {
         self.row(v).iter().map(|w| w.count_ones() as usize).sum()
     }
 
+    /// Degree of every vertex, in index order.
+    pub fn degrees(&self) -> Vec<usize> {
+        (0..self.n).map(|v| self.degree(v)).collect()
+    }
+
     /// Number of edges.
     pub fn edge_count(&self) -> usize {
         (0..self.n).map(|v| self.degree(v)).sum::<usize>() / 2

@@ -56,7 +56,7 @@ pub struct Clique {
 /// vertices, density 0.18) the proof branches on 124 vertices and expands 66 search nodes
 /// with it, and does not finish in 10⁵ nodes without it.
 pub fn max_clique(graph: &BitGraph, known: &[usize], node_limit: u64) -> Clique {
-    let degree: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
+    let degree = graph.degrees();
     let mut order = by_descending(&(0..graph.len()).collect::<Vec<_>>(), &degree);
     let mut best = greedy(graph, &order, &degree, DEGREE_PATIENCE);
     if is_clique(graph, known) && known.len() > best.len() {
@@ -134,10 +134,8 @@ fn k_core(graph: &BitGraph, degree: &[usize], k: usize) -> Vec<bool> {
     let mut member: Vec<bool> = degree.iter().map(|&d| d >= k).collect();
     let mut members = member.iter().filter(|&&m| m).count();
     let mut queue: Vec<usize> = (0..graph.len()).filter(|&v| !member[v]).collect();
-    while let Some(v) = queue.pop() {
-        if members <= k {
-            return vec![false; graph.len()];
-        }
+    while members > k {
+        let Some(v) = queue.pop() else { break };
         for u in ones(graph.row(v)) {
             if member[u] {
                 degree[u] -= 1;
@@ -205,8 +203,7 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
 /// word operations per 64 vertices instead of one scattered decrement per edge, which the
 /// bucket queue of Batagelj–Zaversnik also pays.
 fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
-    let degrees: Vec<usize> = (0..graph.len()).map(|v| graph.degree(v)).collect();
-    degeneracy_from(graph, &degrees)
+    degeneracy_from(graph, &graph.degrees())
 }
 
 /// [`degeneracy`] given every vertex's degree (`degrees[v]`, as [`BitGraph::degree`]).
@@ -702,7 +699,7 @@ mod tests {
                 }
             }
             let core = core_by_definition(&graph);
-            let degree: Vec<usize> = (0..n).map(|v| graph.degree(v)).collect();
+            let degree = graph.degrees();
             // Up to past the largest core, where the core is empty (and the peeling stops early).
             for k in 0..=n + 1 {
                 let expected: Vec<bool> = core.iter().map(|&c| c >= k).collect();
