@@ -336,6 +336,10 @@ pub fn register_learned_with(
     let mut matches = node_matches(workspace, &found, &config);
 
     let t_pose = Instant::now();
+    if let Some(pose) = box_pose(src, reference, &mut matches) {
+        let stage_ms = [graph_ms, match_ms, ms(t_pose)];
+        return Ok(Registration { matches, pose: Ok(pose), stage_ms });
+    }
     let ps: Vec<Point3<f32>> = matches.iter().map(|m| m.src_center).collect();
     let qs: Vec<Point3<f32>> = matches.iter().map(|m| m.ref_center).collect();
     let clique =
@@ -354,6 +358,49 @@ pub fn register_learned_with(
         r.pose
     });
     Ok(Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] })
+}
+
+/// The core's box pose ([`sgreg_core::pose::register_boxes`]) on `matches`, when both scenes
+/// carry a box yaw for every matched node; sets each match's inlier flag. `None` (and the
+/// flags untouched) without yaws or without a hypothesis: the caller falls back to the clique
+/// and GNC on centers.
+///
+/// Uses every match, not a clique of them: the scoring is already robust, and a clique on
+/// center distances would drop the cut walls and cabinets whose centers disagree by metres
+/// along their length (on the training scenes, with the shipped weights, 46 / 46 pairs
+/// registered against 40 / 46 with the clique and GNC).
+fn box_pose(src: &Scene, reference: &Scene, matches: &mut [NodeMatch]) -> Option<GncResult> {
+    use sgreg_core::pose::{BoxMatch, BoxPoseConfig, OrientedBox, register_boxes};
+    let config = BoxPoseConfig::default();
+    let oriented = |scene: &Scene, id: u16, center: Point3<f32>| {
+        let node = scene.nodes.iter().find(|n| n.id == id)?;
+        Some(OrientedBox { center, extent: node.extent, yaw: node.yaw? })
+    };
+    let mut boxed = Vec::with_capacity(matches.len());
+    for (i, m) in matches.iter().enumerate() {
+        let a = oriented(src, m.src_id, m.src_center)?;
+        let b = oriented(reference, m.ref_id, m.ref_center)?;
+        if let Some(found) = BoxMatch::new(&a, &b, &config) {
+            boxed.push((i, found));
+        }
+    }
+    let just_matches: Vec<BoxMatch> = boxed.iter().map(|&(_, b)| b).collect();
+    let pose = register_boxes(&just_matches, &config)?;
+    let mut inlier_count = 0;
+    for &(i, b) in &boxed {
+        let inlier = b.residual2(&pose, &config) < 1.0;
+        inlier_count += usize::from(inlier);
+        if let Some(m) = matches.get_mut(i) {
+            m.inlier = inlier;
+        }
+    }
+    Some(GncResult {
+        transform: pose.transform(),
+        inlier_count,
+        inlier_ratio: inlier_count as f32 / matches.len().max(1) as f32,
+        iterations: 0,
+        converged: true,
+    })
 }
 
 #[cfg(test)]

@@ -3,10 +3,12 @@
 //! A correspondence pairs a source point `p` (source map frame) with a reference point `q`
 //! (reference map frame); the solvers find `T_ref_src` with `q ≈ R p + t`.
 
+mod boxes;
 mod closed_form;
 mod gnc;
 mod residual;
 
+pub use boxes::{BoxMatch, BoxPose, BoxPoseConfig, MAX_REFINED, OrientedBox, register_boxes};
 pub use closed_form::{solve_weighted, yaw_rotation};
 pub use gnc::{GncConfig, GncResult, gnc_tls};
 pub use residual::{MAHALANOBIS_FLOOR_M, Residual};

@@ -1,0 +1,462 @@
+//! Coarse 4-DoF pose from matched boxes: each match's centers compared along its reference
+//! box's own axes, and the yaw of elongated boxes as a measurement of the rotation.
+//!
+//! A partially seen object's center moves along the sides that are cut, not across them: a
+//! wall seen over 1.3 m in one map and 3.1 m in the other is off by up to metres along its
+//! length and by centimetres across it, and its long axis gives the yaw between the maps to a
+//! few degrees. One bound per match (as [`CenterBounds`](crate::coarse::CenterBounds) gives
+//! GNC) must cover the worst axis and so throws both away. Here every match carries one bound
+//! per axis of the reference box, and an elongated pair of boxes adds a yaw residual.
+//!
+//! The pose is found by hypothesise-and-verify: each elongated match gives two hypotheses
+//! (its yaw and the yaw + π, translation from its centers), each pair of matches one (yaw and
+//! translation from the two center pairs). Every hypothesis is scored by the truncated
+//! quadratic `Σ max(0, 1 − r²)` over all matches (`r` in units of the bounds); the best few are
+//! refined by weighted least squares on their inliers, and the best refined score wins.
+//! Deterministic: fixed order, ties to the earlier hypothesis, no heap.
+
+use nalgebra::{Point3, Vector3};
+
+use super::{Transform, yaw_rotation};
+
+/// Settings of the box pose. The defaults were chosen on the training scenes
+/// (scene0000–0003) of the ScanNet pairs with the shipped encoder's matches.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct BoxPoseConfig {
+    /// Bound of an axis whose two box sides agree, metres.
+    pub base_m: f32,
+    /// Metres of bound per metre of disagreement of the two box sides along that axis.
+    pub per_extent_gap: f32,
+    /// A box is elongated when its length is at least this many times its width; a match of
+    /// two elongated boxes measures the yaw and bounds its centers loosely along the length.
+    pub elongation: f32,
+    /// Along the length of an elongated match, the bound is at least this share of the two
+    /// lengths' mean (both maps may see different stretches of a wall).
+    pub along_length_share: f32,
+    /// Bound of the yaw residual of an elongated match, radians.
+    pub yaw_bound_rad: f32,
+    /// Matches (in the given order) whose pairs are hypotheses: bounds the work at
+    /// `pair_matches² / 2` hypotheses.
+    pub pair_matches: usize,
+    /// Hypotheses refined, best raw score first.
+    pub refined: usize,
+    /// Least-squares rounds per refinement (it stops earlier when the pose stops changing).
+    pub refine_rounds: usize,
+}
+
+impl Default for BoxPoseConfig {
+    fn default() -> Self {
+        Self {
+            base_m: 0.1,
+            per_extent_gap: 1.0,
+            elongation: 2.0,
+            along_length_share: 0.6,
+            yaw_bound_rad: 10.0 * core::f32::consts::PI / 180.0,
+            pair_matches: 64,
+            refined: MAX_REFINED,
+            refine_rounds: 10,
+        }
+    }
+}
+
+/// Most hypotheses [`register_boxes`] refines.
+pub const MAX_REFINED: usize = 8;
+
+/// A node's box: center, yaw-aligned size and yaw, in its map frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientedBox {
+    /// Center, metres.
+    pub center: Point3<f32>,
+    /// Size along the box's x axis, y axis and z, metres.
+    pub extent: Vector3<f32>,
+    /// Yaw of the box's x axis about +z, radians.
+    pub yaw: f32,
+}
+
+impl OrientedBox {
+    /// (length, width, direction of the length in radians, height): the longer horizontal
+    /// side first, whichever box axis it lies on.
+    fn sides(&self) -> (f32, f32, f32, f32) {
+        let e = self.extent;
+        if e.x >= e.y {
+            (e.x, e.y, self.yaw, e.z)
+        } else {
+            (e.y, e.x, self.yaw + core::f32::consts::FRAC_PI_2, e.z)
+        }
+    }
+}
+
+/// One node match as the box pose sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxMatch {
+    /// Source center, source frame, metres.
+    pub src: Point3<f32>,
+    /// Reference center, reference frame, metres.
+    pub reference: Point3<f32>,
+    /// Cosine and sine of the reference box's length direction.
+    axis: (f32, f32),
+    /// Bounds along the reference box's length, its width and z, metres.
+    pub bounds: [f32; 3],
+    /// For a match of two elongated boxes: the yaw taking the source box's length onto the
+    /// reference box's, radians, up to π.
+    pub yaw: Option<f32>,
+}
+
+impl BoxMatch {
+    /// The match of boxes `src` (source frame) and `reference` (reference frame); `None` when
+    /// a value is not finite or a side is negative.
+    pub fn new(src: &OrientedBox, reference: &OrientedBox, config: &BoxPoseConfig) -> Option<Self> {
+        let finite = |b: &OrientedBox| {
+            b.center.coords.iter().chain(b.extent.iter()).all(|v| v.is_finite())
+                && b.yaw.is_finite()
+                && b.extent.iter().all(|&v| v >= 0.0)
+        };
+        if !finite(src) || !finite(reference) {
+            return None;
+        }
+        let (ls, ws, ds, hs) = src.sides();
+        let (lr, wr, dr, hr) = reference.sides();
+        let bound = |a: f32, b: f32| config.base_m + config.per_extent_gap * libm::fabsf(a - b);
+        let mut bounds = [bound(ls, lr), bound(ws, wr), bound(hs, hr)];
+        let elongated = ls >= config.elongation * ws && lr >= config.elongation * wr;
+        let yaw = if elongated {
+            bounds[0] = bounds[0].max(config.along_length_share * (ls + lr) / 2.0);
+            Some(wrap(dr - ds, TAU))
+        } else {
+            None
+        };
+        if !bounds.iter().all(|b| b.is_finite() && *b > 0.0) {
+            return None;
+        }
+        Some(Self {
+            src: src.center,
+            reference: reference.center,
+            axis: (libm::cosf(dr), libm::sinf(dr)),
+            bounds,
+            yaw,
+        })
+    }
+
+    /// Squared residual under `pose`, in units of the bounds (an inlier is below 1).
+    pub fn residual2(&self, pose: &BoxPose, config: &BoxPoseConfig) -> f32 {
+        let (c, s) = (libm::cosf(pose.yaw), libm::sinf(pose.yaw));
+        let (p, q, t) = (self.src, self.reference, pose.translation);
+        let ex = c * p.x - s * p.y + t.x - q.x;
+        let ey = s * p.x + c * p.y + t.y - q.y;
+        let ez = p.z + t.z - q.z;
+        let (cu, su) = self.axis;
+        let along = (cu * ex + su * ey) / self.bounds[0];
+        let across = (-su * ex + cu * ey) / self.bounds[1];
+        let up = ez / self.bounds[2];
+        let mut r2 = along * along + across * across + up * up;
+        if let Some(yaw) = self.yaw {
+            let e = wrap(pose.yaw - yaw, PI) / config.yaw_bound_rad;
+            r2 += e * e;
+        }
+        r2
+    }
+}
+
+/// A 4-DoF `T_ref_src` and how well the matches support it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxPose {
+    /// Yaw about +z, radians.
+    pub yaw: f32,
+    /// Translation, metres.
+    pub translation: Vector3<f32>,
+    /// `Σ max(0, 1 − r²)` over the matches.
+    pub score: f32,
+}
+
+impl BoxPose {
+    /// The pose as a transform.
+    pub fn transform(&self) -> Transform {
+        Transform::from_parts(self.translation.into(), yaw_rotation(self.yaw))
+    }
+}
+
+const PI: f32 = core::f32::consts::PI;
+const TAU: f32 = core::f32::consts::TAU;
+
+/// `a` moved by whole periods into `[−period / 2, period / 2)`.
+fn wrap(a: f32, period: f32) -> f32 {
+    a - period * libm::floorf(a / period + 0.5)
+}
+
+/// The best-supported pose of `matches`, or `None` when no hypothesis can be formed (no
+/// elongated match and no usable pair).
+pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<BoxPose> {
+    // The best raw hypotheses, best first (ties keep the earlier one).
+    let mut best_raw: heapless::Vec<BoxPose, MAX_REFINED> = heapless::Vec::new();
+    let keep = config.refined.clamp(1, MAX_REFINED);
+    let mut consider = |yaw: f32, translation: Vector3<f32>| {
+        let mut pose = BoxPose { yaw: wrap(yaw, TAU), translation, score: 0.0 };
+        pose.score = score(matches, &pose, config);
+        if !pose.score.is_finite() {
+            return;
+        }
+        let at = best_raw.iter().position(|b| pose.score > b.score).unwrap_or(best_raw.len());
+        if at < keep {
+            if best_raw.len() == keep {
+                best_raw.pop();
+            }
+            // `at` ≤ len and len < capacity here, so the insert cannot fail.
+            let _ = best_raw.insert(at, pose);
+        }
+    };
+    for m in matches {
+        if let Some(yaw) = m.yaw {
+            for yaw in [yaw, yaw + PI] {
+                let r = yaw_rotation(yaw);
+                consider(yaw, m.reference.coords - r * m.src.coords);
+            }
+        }
+    }
+    let paired = &matches[..matches.len().min(config.pair_matches)];
+    for (i, a) in paired.iter().enumerate() {
+        for b in &paired[i + 1..] {
+            if let Some((yaw, t)) = from_two(a, b) {
+                consider(yaw, t);
+            }
+        }
+    }
+    let mut best: Option<BoxPose> = None;
+    for start in best_raw {
+        let refined = refine(matches, start, config);
+        if best.is_none_or(|b| refined.score > b.score) {
+            best = Some(refined);
+        }
+    }
+    best
+}
+
+/// Least separation of two source centers (and most disagreement of their distance with the
+/// reference one) for a pair hypothesis, metres.
+const PAIR_MIN_SEPARATION_M: f32 = 0.5;
+
+/// Yaw and translation aligning the segment between two matches' centers.
+fn from_two(a: &BoxMatch, b: &BoxMatch) -> Option<(f32, Vector3<f32>)> {
+    let dp = (b.src.x - a.src.x, b.src.y - a.src.y);
+    let dq = (b.reference.x - a.reference.x, b.reference.y - a.reference.y);
+    let (np, nq) = (libm::hypotf(dp.0, dp.1), libm::hypotf(dq.0, dq.1));
+    if np < PAIR_MIN_SEPARATION_M || libm::fabsf(np - nq) > PAIR_MIN_SEPARATION_M {
+        return None;
+    }
+    let yaw = libm::atan2f(dq.1, dq.0) - libm::atan2f(dp.1, dp.0);
+    let r = yaw_rotation(yaw);
+    let mid_p = (a.src.coords + b.src.coords) / 2.0;
+    let mid_q = (a.reference.coords + b.reference.coords) / 2.0;
+    Some((yaw, mid_q - r * mid_p))
+}
+
+fn score(matches: &[BoxMatch], pose: &BoxPose, config: &BoxPoseConfig) -> f32 {
+    matches.iter().map(|m| (1.0 - m.residual2(pose, config)).max(0.0)).sum()
+}
+
+/// Weighted least squares on the inliers of `pose`, again until the pose stops changing.
+fn refine(matches: &[BoxMatch], mut pose: BoxPose, config: &BoxPoseConfig) -> BoxPose {
+    for _ in 0..config.refine_rounds {
+        let Some(mut next) = solve_inliers(matches, &pose, config) else { break };
+        next.score = score(matches, &next, config);
+        if !next.score.is_finite() || (next.yaw, next.translation) == (pose.yaw, pose.translation) {
+            break;
+        }
+        pose = next;
+    }
+    pose
+}
+
+/// The pose minimising the bounded residuals of the inliers of `around` (each axis weighed by
+/// 1 / bound², the yaw of elongated matches by 1 / yaw bound², taken within π of `around`'s).
+///
+/// Linear in `(cos θ, sin θ, t_x, t_y)` with the unit-norm constraint dropped; the rotation is
+/// then normalised and the translation solved again for it; `t_z` is the weighted mean.
+fn solve_inliers(
+    matches: &[BoxMatch],
+    around: &BoxPose,
+    config: &BoxPoseConfig,
+) -> Option<BoxPose> {
+    let mut normal = [[0.0f32; 4]; 4];
+    let mut rhs = [0.0f32; 4];
+    let (mut z_sum, mut z_weight) = (0.0f32, 0.0f32);
+    let mut inliers = 0usize;
+    for m in matches.iter().filter(|m| m.residual2(around, config) < 1.0) {
+        inliers += 1;
+        let (p, q, (cu, su)) = (m.src, m.reference, m.axis);
+        // x and y of R p + t as rows over (c, s, t_x, t_y).
+        let jx = [p.x, -p.y, 1.0, 0.0];
+        let jy = [p.y, p.x, 0.0, 1.0];
+        let rows = [
+            (cu, su, cu * q.x + su * q.y, m.bounds[0]),
+            (-su, cu, -su * q.x + cu * q.y, m.bounds[1]),
+        ];
+        for (a, b, target, bound) in rows {
+            let w = 1.0 / (bound * bound);
+            let j: [f32; 4] = core::array::from_fn(|k| a * jx[k] + b * jy[k]);
+            for r in 0..4 {
+                rhs[r] += w * j[r] * target;
+                for c in 0..4 {
+                    normal[r][c] += w * j[r] * j[c];
+                }
+            }
+        }
+        if let Some(yaw) = m.yaw {
+            let yaw = around.yaw + wrap(yaw - around.yaw, PI);
+            let w = 1.0 / (config.yaw_bound_rad * config.yaw_bound_rad);
+            normal[0][0] += w;
+            normal[1][1] += w;
+            rhs[0] += w * libm::cosf(yaw);
+            rhs[1] += w * libm::sinf(yaw);
+        }
+        let w = 1.0 / (m.bounds[2] * m.bounds[2]);
+        z_sum += w * (q.z - p.z);
+        z_weight += w;
+    }
+    if inliers == 0 || z_weight <= 0.0 {
+        return None;
+    }
+    let x = solve4(normal, rhs)?;
+    let yaw = libm::atan2f(x[1], x[0]);
+    let (c, s) = (libm::cosf(yaw), libm::sinf(yaw));
+    // The translation for that rotation.
+    let (mut n2, mut r2) = ([[0.0f32; 2]; 2], [0.0f32; 2]);
+    for m in matches.iter().filter(|m| m.residual2(around, config) < 1.0) {
+        let (p, q, (cu, su)) = (m.src, m.reference, m.axis);
+        let (ex, ey) = (c * p.x - s * p.y - q.x, s * p.x + c * p.y - q.y);
+        for (a, b, bound) in [(cu, su, m.bounds[0]), (-su, cu, m.bounds[1])] {
+            let w = 1.0 / (bound * bound);
+            let target = -(a * ex + b * ey);
+            let j = [a, b];
+            for r in 0..2 {
+                r2[r] += w * j[r] * target;
+                for k in 0..2 {
+                    n2[r][k] += w * j[r] * j[k];
+                }
+            }
+        }
+    }
+    let det = n2[0][0] * n2[1][1] - n2[0][1] * n2[1][0];
+    // Also refuses a NaN determinant.
+    if det.is_nan() || det.abs() <= f32::EPSILON * (n2[0][0] * n2[1][1]).abs() {
+        return None;
+    }
+    let tx = (r2[0] * n2[1][1] - n2[0][1] * r2[1]) / det;
+    let ty = (n2[0][0] * r2[1] - n2[1][0] * r2[0]) / det;
+    let pose = BoxPose { yaw, translation: Vector3::new(tx, ty, z_sum / z_weight), score: 0.0 };
+    (pose.yaw.is_finite() && pose.translation.iter().all(|v| v.is_finite())).then_some(pose)
+}
+
+/// `A x = b` for a 4 × 4 system by Gaussian elimination with partial pivoting; `None` when it
+/// is singular.
+fn solve4(mut a: [[f32; 4]; 4], mut b: [f32; 4]) -> Option<[f32; 4]> {
+    let scale = a.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
+    if scale.is_nan() || scale <= 0.0 {
+        return None;
+    }
+    for col in 0..4 {
+        let pivot = (col..4)
+            .fold(col, |best, r| if a[r][col].abs() > a[best][col].abs() { r } else { best });
+        if a[pivot][col].is_nan() || a[pivot][col].abs() <= 1e-6 * scale {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        let b_col = b[col];
+        let (upper, lower) = a.split_at_mut(col + 1);
+        let pivot_row = &upper[col];
+        for (row, target) in lower.iter_mut().zip(&mut b[col + 1..]) {
+            let f = row[col] / pivot_row[col];
+            for (x, &p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
+            }
+            *target -= f * b_col;
+        }
+    }
+    let mut x = [0.0f32; 4];
+    for r in (0..4).rev() {
+        let tail: f32 = (r + 1..4).map(|c| a[r][c] * x[c]).sum();
+        x[r] = (b[r] - tail) / a[r][r];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn boxed(center: [f32; 3], extent: [f32; 3], yaw: f32) -> OrientedBox {
+        OrientedBox { center: Point3::from(center), extent: Vector3::from(extent), yaw }
+    }
+
+    /// Moves a source box into the reference frame by (yaw, t), cut along its length by `cut`
+    /// metres on one end (a partial view), with `jitter` on the center.
+    fn seen(b: &OrientedBox, yaw: f32, t: Vector3<f32>, cut: f32, jitter: [f32; 3]) -> OrientedBox {
+        let r = yaw_rotation(yaw);
+        let (c, s) = (libm::cosf(b.yaw), libm::sinf(b.yaw));
+        let shift = Vector3::new(c, s, 0.0) * (cut / 2.0);
+        let center = r * (b.center.coords + shift) + t + Vector3::from(jitter);
+        let mut extent = b.extent;
+        extent.x -= cut;
+        OrientedBox { center: Point3::from(center), extent, yaw: b.yaw + yaw }
+    }
+
+    #[test]
+    fn recovers_the_pose_from_cut_walls_and_a_chair_among_wrong_matches() {
+        let (yaw, t) = (0.7f32, Vector3::new(-7.8, 1.3, 0.8));
+        let config = BoxPoseConfig::default();
+        let src = [
+            boxed([6.5, -7.2, -0.1], [3.1, 0.6, 1.1], 0.8), // cabinet row, cut in the other map
+            boxed([6.7, -7.2, 0.5], [3.1, 0.2, 0.4], 0.84), // wall, cut
+            boxed([5.3, -5.9, -0.4], [0.6, 0.6, 0.8], 3.1), // chair, whole
+            boxed([4.4, -4.0, 0.2], [1.0, 0.15, 1.6], 0.88), // door
+            boxed([2.0, -2.0, 0.0], [0.5, 0.5, 0.5], 0.0),  // wrongly matched
+            boxed([8.0, -3.0, 0.0], [0.5, 0.4, 0.5], 0.0),  // wrongly matched
+        ];
+        let refs = [
+            seen(&src[0], yaw, t, 1.2, [0.0, 0.03, 0.0]),
+            seen(&src[1], yaw, t, 1.8, [0.02, 0.0, 0.0]),
+            seen(&src[2], yaw, t, 0.0, [0.03, -0.02, 0.0]),
+            seen(&src[3], yaw, t, 0.3, [0.0, 0.0, 0.01]),
+            boxed([3.0, 4.0, 0.0], [0.5, 0.5, 0.5], 0.0),
+            boxed([-4.0, 0.5, 0.0], [0.5, 0.4, 0.5], 1.0),
+        ];
+        let matches: heapless::Vec<BoxMatch, 8> =
+            src.iter().zip(&refs).filter_map(|(s, r)| BoxMatch::new(s, r, &config)).collect();
+        assert_eq!(matches.len(), 6);
+        assert!(matches[0].yaw.is_some() && matches[2].yaw.is_none());
+        let pose = register_boxes(&matches, &config).expect("a pose");
+        assert!(libm::fabsf(wrap(pose.yaw - yaw, TAU)) < 0.03, "yaw {}", pose.yaw);
+        assert!((pose.translation - t).norm() < 0.15, "t {:?}", pose.translation);
+        let inliers: heapless::Vec<bool, 8> =
+            matches.iter().map(|m| m.residual2(&pose, &config) < 1.0).collect();
+        assert_eq!(&inliers[..], &[true, true, true, true, false, false]);
+        // The same input gives the same bits.
+        assert_eq!(register_boxes(&matches, &config), Some(pose));
+    }
+
+    #[test]
+    fn no_hypothesis_without_elongated_boxes_or_separated_pairs() {
+        let config = BoxPoseConfig::default();
+        let a = boxed([0.0, 0.0, 0.0], [0.5, 0.5, 0.5], 0.0);
+        let one = BoxMatch::new(&a, &a, &config).unwrap();
+        assert_eq!(register_boxes(&[], &config), None);
+        assert_eq!(register_boxes(&[one], &config), None);
+        assert_eq!(register_boxes(&[one, one], &config), None, "centers 0 m apart");
+    }
+
+    #[test]
+    fn rejects_non_finite_or_negative_boxes() {
+        let config = BoxPoseConfig::default();
+        let good = boxed([0.0, 0.0, 0.0], [1.0, 0.5, 0.5], 0.0);
+        for bad in [
+            boxed([f32::NAN, 0.0, 0.0], [1.0, 0.5, 0.5], 0.0),
+            boxed([0.0, 0.0, 0.0], [1.0, f32::INFINITY, 0.5], 0.0),
+            boxed([0.0, 0.0, 0.0], [1.0, -0.5, 0.5], 0.0),
+            boxed([0.0, 0.0, 0.0], [1.0, 0.5, 0.5], f32::NAN),
+        ] {
+            assert_eq!(BoxMatch::new(&bad, &good, &config), None);
+            assert_eq!(BoxMatch::new(&good, &bad, &config), None);
+        }
+    }
+}
