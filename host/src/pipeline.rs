@@ -365,10 +365,9 @@ pub fn register_learned_with(
 /// flags untouched) without yaws or without a hypothesis: the caller falls back to the clique
 /// and GNC on centers.
 ///
-/// Uses every match, not a clique of them: the scoring is already robust, and a clique on
-/// center distances would drop the cut walls and cabinets whose centers disagree by metres
-/// along their length (on the training scenes, with the shipped weights, 46 / 46 pairs
-/// registered against 40 / 46 with the clique and GNC).
+/// Uses every match, not the clique of center-consistent ones: the scoring is already robust,
+/// and with the clique first the registrations were the same (training scenes 46 / 46,
+/// validation 9 / 13, FAR 0).
 fn box_pose(src: &Scene, reference: &Scene, matches: &mut [NodeMatch]) -> Option<GncResult> {
     use sgreg_core::pose::{BoxMatch, BoxPoseConfig, OrientedBox, register_boxes};
     let config = BoxPoseConfig::default();
