@@ -3,8 +3,8 @@
 mod common;
 
 use common::*;
-use sgreg_core::coarse::{CoarseConfig, CoarseWorkspace};
-use sgreg_core::graph::{ClassNames, LabelClasses, SceneGraph};
+use sgreg_core::coarse::{CoarseConfig, CoarseResult, CoarseWorkspace};
+use sgreg_core::graph::{ClassNames, LabelClasses, Node, SceneGraph};
 use sgreg_core::sample::{
     OFFICE_LABELS, SOURCE_ID_OFFSET, office_reference, office_source, office_t_ref_src,
 };
@@ -79,4 +79,53 @@ fn without_center_bounds_the_published_single_bound_is_used() {
     let truth = office_t_ref_src();
     assert!(rotation_error_deg(&result.pose.transform, &truth) < 2.0);
     assert!(translation_error_m(&result.pose.transform, &truth) < 0.2);
+}
+
+/// The sample pair with box yaws: the reference boxes are axis-aligned (yaw 0), the source
+/// ones turned by the inverse of the true yaw.
+fn with_yaws() -> (SceneGraph<64>, SceneGraph<64>) {
+    let truth = office_t_ref_src();
+    let m = truth.rotation.matrix();
+    let yaw = m[(1, 0)].atan2(m[(0, 0)]);
+    let turn = |graph: SceneGraph<64>, yaw: f32| {
+        let nodes: Vec<Node> = graph.nodes().iter().map(|n| n.with_yaw(yaw)).collect();
+        SceneGraph::from_nodes(&nodes).unwrap()
+    };
+    (turn(office_source().unwrap(), -yaw), turn(office_reference().unwrap(), 0.0))
+}
+
+fn register(
+    src: &SceneGraph<64>,
+    reference: &SceneGraph<64>,
+    config: &CoarseConfig,
+) -> CoarseResult<192> {
+    let classes = LabelClasses::from_vocabulary(&OFFICE_LABELS, &ClassNames::DEFAULT);
+    let mut workspace = Box::new(CoarseWorkspace::<64, 192>::new());
+    workspace.register(src, reference, &classes, config).unwrap()
+}
+
+#[test]
+fn with_box_yaws_the_pose_comes_from_the_boxes_and_registers() {
+    let (src, reference) = with_yaws();
+    let boxes = register(&src, &reference, &CoarseConfig::default());
+    let centers =
+        register(&src, &reference, &CoarseConfig { box_pose: None, ..CoarseConfig::default() });
+    assert_ne!(boxes.pose, centers.pose, "the box pose is not GNC's");
+    assert_eq!(boxes.matches, centers.matches, "matching does not depend on the pose");
+    let truth = office_t_ref_src();
+    assert!(rotation_error_deg(&boxes.pose.transform, &truth) < 2.0);
+    assert!(translation_error_m(&boxes.pose.transform, &truth) < 0.1);
+    assert!(boxes.pose.inlier_count >= 8, "{} inliers", boxes.pose.inlier_count);
+    assert_eq!(boxes, register(&src, &reference, &CoarseConfig::default()), "repeatable");
+}
+
+#[test]
+fn without_box_yaws_the_box_pose_falls_back_to_gnc_on_centers() {
+    let (src, reference): (SceneGraph<64>, SceneGraph<64>) =
+        (office_source().unwrap(), office_reference().unwrap());
+    let config = CoarseConfig { box_pose: None, ..CoarseConfig::default() };
+    assert_eq!(
+        register(&src, &reference, &CoarseConfig::default()),
+        register(&src, &reference, &config)
+    );
 }

@@ -38,6 +38,7 @@ fn map(n: usize, seed: u64) -> (Vec<Node>, Vec<Feature>) {
             center: Point3::new(rng.unit() * 12.0 - 6.0, rng.unit() * 9.0, rng.unit() * 2.5),
             extent: Vector3::new(rng.unit() * 12.0, rng.unit() * 3.0, rng.unit() * 2.0),
             covariance: None,
+            yaw: None,
         })
         .collect();
     let features = (0..n)

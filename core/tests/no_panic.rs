@@ -32,6 +32,7 @@ fn any_node() -> impl Strategy<Value = Node> {
             center: Point3::from(c),
             extent: Vector3::from(e),
             covariance: cov.then(|| Matrix3::from_diagonal_element(s)),
+            yaw: cov.then_some(s),
         })
 }
 

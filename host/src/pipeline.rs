@@ -1,5 +1,6 @@
 //! Registration of two scenes read from disk, on top of the core's coarse pipeline:
-//! scene → core graph → edges/triplets → node matches → GNC on matched centers.
+//! scene → core graph → edges/triplets → node matches → pose from the matched boxes (or GNC on
+//! the matched centers when the scenes carry no box yaw).
 
 use std::time::Instant;
 
@@ -287,7 +288,8 @@ pub fn register_coarse(
 /// Coarse registration with the learned encoder (estimates `T_ref_src`): the core encodes both
 /// graphs and matches nodes (dual softmax, mutual top-3); the host keeps the maximum clique of
 /// matches whose center distances agree within [`CENTER_CLIQUE_THRESHOLD_M`] (DESIGN §5), and
-/// the core's GNC-TLS solves on it.
+/// the core solves the pose on it (from the matched boxes when both scenes carry box yaws,
+/// [`sgreg_core::pose::register_boxes`]; else GNC-TLS on the centers).
 pub fn register_learned(
     src: &Scene,
     reference: &Scene,
@@ -336,15 +338,18 @@ pub fn register_learned_with(
     let mut matches = node_matches(workspace, &found, &config);
 
     let t_pose = Instant::now();
-    if let Some(pose) = box_pose(src, reference, &mut matches) {
-        let stage_ms = [graph_ms, match_ms, ms(t_pose)];
-        return Ok(Registration { matches, pose: Ok(pose), stage_ms });
-    }
-    let ps: Vec<Point3<f32>> = matches.iter().map(|m| m.src_center).collect();
-    let qs: Vec<Point3<f32>> = matches.iter().map(|m| m.ref_center).collect();
-    let clique =
+    // The box pose scores every match robustly; a clique on center distances first would drop
+    // cut walls and cabinets whose centers disagree by metres along their length (on the
+    // training scenes with FPFH shape fusion: 45 / 46 registered and 3.4 % false accepts with
+    // the clique, 46 / 46 and none without). The clique stays for GNC on centers.
+    let clique: Vec<usize> = if by_boxes(workspace, &found, &config) {
+        (0..found.len()).collect()
+    } else {
+        let ps: Vec<Point3<f32>> = matches.iter().map(|m| m.src_center).collect();
+        let qs: Vec<Point3<f32>> = matches.iter().map(|m| m.ref_center).collect();
         max_clique(&compatibility_graph(&ps, &qs, CENTER_CLIQUE_THRESHOLD_M, false), &[], 100_000)
-            .vertices;
+            .vertices
+    };
     let kept: heapless::Vec<sgreg_core::matching::Match, MATCHES> =
         clique.iter().filter_map(|&i| found.get(i).copied()).collect();
     let solved = workspace.solve(kept, &config);
@@ -360,46 +365,21 @@ pub fn register_learned_with(
     Ok(Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] })
 }
 
-/// The core's box pose ([`sgreg_core::pose::register_boxes`]) on `matches`, when both scenes
-/// carry a box yaw for every matched node; sets each match's inlier flag. `None` (and the
-/// flags untouched) without yaws or without a hypothesis: the caller falls back to the clique
-/// and GNC on centers.
-///
-/// Uses every match, not the clique of center-consistent ones: the scoring is already robust,
-/// and with the clique first the registrations were the same (training scenes 46 / 46,
-/// validation 9 / 13, FAR 0).
-fn box_pose(src: &Scene, reference: &Scene, matches: &mut [NodeMatch]) -> Option<GncResult> {
-    use sgreg_core::pose::{BoxMatch, BoxPoseConfig, OrientedBox, register_boxes};
-    let config = BoxPoseConfig::default();
-    let oriented = |scene: &Scene, id: u16, center: Point3<f32>| {
-        let node = scene.nodes.iter().find(|n| n.id == id)?;
-        Some(OrientedBox { center, extent: node.extent, yaw: node.yaw? })
+/// True when the core will solve `found` from the matched boxes: the config asks for it and
+/// every matched node has a box yaw.
+fn by_boxes(
+    workspace: &Workspace,
+    found: &[sgreg_core::matching::Match],
+    config: &CoarseConfig,
+) -> bool {
+    let [g_src, g_ref] = workspace.graphs();
+    let has_yaw = |nodes: &[sgreg_core::graph::Node], i: u16| {
+        nodes.get(usize::from(i)).is_some_and(|n| n.yaw.is_some())
     };
-    let mut boxed = Vec::with_capacity(matches.len());
-    for (i, m) in matches.iter().enumerate() {
-        let a = oriented(src, m.src_id, m.src_center)?;
-        let b = oriented(reference, m.ref_id, m.ref_center)?;
-        if let Some(found) = BoxMatch::new(&a, &b, &config) {
-            boxed.push((i, found));
-        }
-    }
-    let just_matches: Vec<BoxMatch> = boxed.iter().map(|&(_, b)| b).collect();
-    let pose = register_boxes(&just_matches, &config)?;
-    let mut inlier_count = 0;
-    for &(i, b) in &boxed {
-        let inlier = b.residual2(&pose, &config) < 1.0;
-        inlier_count += usize::from(inlier);
-        if let Some(m) = matches.get_mut(i) {
-            m.inlier = inlier;
-        }
-    }
-    Some(GncResult {
-        transform: pose.transform(),
-        inlier_count,
-        inlier_ratio: inlier_count as f32 / matches.len().max(1) as f32,
-        iterations: 0,
-        converged: true,
-    })
+    config.box_pose.is_some()
+        && found
+            .iter()
+            .all(|m| has_yaw(g_src.nodes(), m.src) && has_yaw(g_ref.nodes(), m.reference))
 }
 
 #[cfg(test)]

@@ -163,6 +163,7 @@ impl Scene {
                 center: n.center,
                 extent: n.extent,
                 covariance: covariances[i],
+                yaw: n.yaw,
             };
             graph
                 .push(node)

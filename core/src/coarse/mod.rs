@@ -17,7 +17,7 @@ pub use workspace::CoarseWorkspace;
 use crate::encode::EncodeError;
 use crate::graph::{EdgeError, GraphError};
 use crate::matching::{DescriptorScoreConfig, Match, MatrixError, NodeMatchConfig, TopKError};
-use crate::pose::{GncConfig, GncResult, PoseError};
+use crate::pose::{BoxPoseConfig, GncConfig, GncResult, PoseError};
 
 /// Settings of every stage: the published defaults, plus sgreg's per-match center bounds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +32,10 @@ pub struct CoarseConfig {
     /// Per-match noise bounds from the two boxes; `None`: GNC's one bound for every match (as
     /// published).
     pub center_bounds: Option<CenterBounds>,
+    /// The pose from the matched boxes when every matched node has a box yaw (both graphs held
+    /// locally: [`CoarseWorkspace`]; the coarse message carries no yaw, so
+    /// [`RemoteWorkspace`] always solves on centers); `None`: always GNC on the centers.
+    pub box_pose: Option<BoxPoseConfig>,
 }
 
 impl Default for CoarseConfig {
@@ -41,6 +45,7 @@ impl Default for CoarseConfig {
             descriptor: DescriptorScoreConfig::default(),
             gnc: GncConfig::default(),
             center_bounds: Some(CenterBounds::default()),
+            box_pose: Some(BoxPoseConfig::default()),
         }
     }
 }

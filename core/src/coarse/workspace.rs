@@ -5,6 +5,7 @@ use super::{CoarseConfig, CoarseError, CoarseResult};
 use crate::encode::{Feature, NEIGHBOUR_CACHE, feature_scores};
 use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{Descriptors, Match, match_nodes};
+use crate::pose::{BoxMatch, BoxPoseConfig, GncResult, OrientedBox, register_boxes};
 
 /// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches,
 /// the encoder keeping `C` neighbour terms (more entries: fewer recomputed terms, the same
@@ -15,6 +16,8 @@ pub struct CoarseWorkspace<const N: usize, const M: usize, const C: usize = NEIG
     sides: [PreparedGraph<N>; 2],
     buffers: PoseBuffers<N, M>,
     encoder: Encoder<N, C>,
+    /// The matches as boxes, for the box pose.
+    boxes: heapless::Vec<BoxMatch, M>,
 }
 
 impl<const N: usize, const M: usize, const C: usize> Default for CoarseWorkspace<N, M, C> {
@@ -30,6 +33,7 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
             sides: [PreparedGraph::new(), PreparedGraph::new()],
             buffers: PoseBuffers::new(),
             encoder: Encoder::new(),
+            boxes: heapless::Vec::new(),
         }
     }
 
@@ -118,18 +122,56 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
         self.sides.each_ref().map(PreparedGraph::features)
     }
 
-    /// Stage 3: GNC-TLS on the centers of the matched nodes (bounded per match by their boxes
-    /// when [`CoarseConfig::center_bounds`] is set).
+    /// Stage 3: the pose from the matched boxes ([`register_boxes`]) when
+    /// [`CoarseConfig::box_pose`] is set and every matched node has a box yaw; otherwise (or
+    /// when the boxes give no hypothesis) GNC-TLS on the centers of the matched nodes (bounded
+    /// per match by their boxes when [`CoarseConfig::center_bounds`] is set).
     pub fn solve(
         &mut self,
         matches: heapless::Vec<Match, M>,
         config: &CoarseConfig,
     ) -> Result<CoarseResult<M>, CoarseError> {
+        if let Some(rule) = &config.box_pose
+            && let Some((pose, inliers)) = self.solve_boxes(&matches, rule)
+        {
+            return Ok(CoarseResult { matches, inliers, pose });
+        }
         let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
         let node = |nodes: &[crate::graph::Node], i: usize| {
             nodes.get(i).map(|n| (n.center, n.footprint()))
         };
         self.buffers.solve_owned(matches, |i| node(src, i), |j| node(reference, j), config)
+    }
+
+    /// The box pose of `matches` with each match's inlier flag; `None` when a matched node has
+    /// no yaw or the boxes give no hypothesis.
+    fn solve_boxes(
+        &mut self,
+        matches: &[Match],
+        rule: &BoxPoseConfig,
+    ) -> Option<(GncResult, heapless::Vec<bool, M>)> {
+        let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
+        let oriented = |node: &crate::graph::Node| {
+            Some(OrientedBox { center: node.center, extent: node.extent, yaw: node.yaw? })
+        };
+        self.boxes.clear();
+        for m in matches {
+            let a = oriented(src.get(usize::from(m.src))?)?;
+            let b = oriented(reference.get(usize::from(m.reference))?)?;
+            self.boxes.push(BoxMatch::new(&a, &b, rule)?).ok()?;
+        }
+        let pose = register_boxes(&self.boxes, rule)?;
+        let inliers: heapless::Vec<bool, M> =
+            self.boxes.iter().map(|m| m.residual2(&pose, rule) < 1.0).collect();
+        let inlier_count = inliers.iter().filter(|&&i| i).count();
+        let result = GncResult {
+            transform: pose.transform(),
+            inlier_count,
+            inlier_ratio: inlier_count as f32 / matches.len().max(1) as f32,
+            iterations: 0,
+            converged: true,
+        };
+        Some((result, inliers))
     }
 
     /// Edges of `[source, reference]` as prepared.

@@ -15,6 +15,10 @@ pub struct Node {
     pub extent: Vector3<f32>,
     /// Covariance of the node's points about `center`, m², map frame; `None` when unknown.
     pub covariance: Option<Matrix3<f32>>,
+    /// Yaw of the box's first side (`extent.x`) about +z, radians, map frame; `None` when
+    /// unknown. With it, coarse registration solves the pose from the matched boxes
+    /// ([`register_boxes`](crate::pose::register_boxes)) instead of the centers alone.
+    pub yaw: Option<f32>,
 }
 
 /// What makes a node invalid.
@@ -27,6 +31,8 @@ pub enum NodeError {
     NonFiniteExtent,
     /// An extent is below zero.
     NegativeExtent,
+    /// The yaw is NaN or infinite.
+    NonFiniteYaw,
     /// The covariance has a NaN or infinite entry.
     NonFiniteCovariance,
     /// The covariance is not symmetric or has a negative variance on its diagonal.
@@ -39,6 +45,7 @@ impl core::fmt::Display for NodeError {
             Self::NonFiniteCenter => "center is not finite",
             Self::NonFiniteExtent => "extent is not finite",
             Self::NegativeExtent => "extent is negative",
+            Self::NonFiniteYaw => "yaw is not finite",
             Self::NonFiniteCovariance => "covariance is not finite",
             Self::InvalidCovariance => "covariance is not symmetric with non-negative variances",
         })
@@ -48,15 +55,27 @@ impl core::fmt::Display for NodeError {
 impl core::error::Error for NodeError {}
 
 impl Node {
-    /// A node without covariance.
+    /// A node without covariance or yaw.
     pub fn new(id: u16, label: u16, center: Point3<f32>, extent: Vector3<f32>) -> Self {
-        Self { id, label, center, extent, covariance: None }
+        Self { id, label, center, extent, covariance: None, yaw: None }
+    }
+
+    /// The same node with its box yaw, radians.
+    pub fn with_yaw(self, yaw: f32) -> Self {
+        Self { yaw: Some(yaw), ..self }
     }
 
     /// Horizontal box size (length, width), metres: what the coarse message carries of the box
     /// and what [`CenterBounds`](crate::coarse::CenterBounds) compares.
     pub fn footprint(&self) -> [f32; 2] {
         [self.extent.x, self.extent.y]
+    }
+
+    /// Direction of the box's longer horizontal side, radians (up to a half turn); `None`
+    /// without a yaw.
+    pub fn length_yaw(&self) -> Option<f32> {
+        let yaw = self.yaw?;
+        Some(if self.extent.x >= self.extent.y { yaw } else { yaw + core::f32::consts::FRAC_PI_2 })
     }
 
     /// Half the box diagonal, metres: the published node radius `r = |b| / 2`.
@@ -74,6 +93,9 @@ impl Node {
         }
         if self.extent.iter().any(|&v| v < 0.0) {
             return Err(NodeError::NegativeExtent);
+        }
+        if self.yaw.is_some_and(|yaw| !yaw.is_finite()) {
+            return Err(NodeError::NonFiniteYaw);
         }
         if let Some(cov) = &self.covariance {
             if !cov.iter().all(|v| v.is_finite()) {
