@@ -1,6 +1,6 @@
 //! Coarse registration with the learned encoder on a 40-node pair, single thread: the device
-//! stages (edges + triplets, int8 encode of both graphs, dual softmax + mutual top-3, GNC on
-//! centers) and the whole host call including the center clique.
+//! stages (edges + triplets, int8 encode of both graphs, dual softmax + mutual top-3, the pose
+//! from the matched boxes), the pose alone (boxes, and GNC on centers) and the whole host call.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sgreg_core::coarse::CoarseConfig;
@@ -29,6 +29,14 @@ fn coarse(c: &mut Criterion) {
             let found = workspace.match_nodes_learned(&learned.model, &config).expect("match");
             workspace.solve(found, &config).expect("pose")
         })
+    });
+    workspace.prepare(&src, &reference, &learned.classes).expect("prepare");
+    let found = workspace.match_nodes_learned(&learned.model, &config).expect("match");
+    let name = format!("pose_only/boxes_{}_matches", found.len());
+    c.bench_function(&name, |b| b.iter(|| workspace.solve(found.clone(), &config).expect("pose")));
+    let centers = CoarseConfig { box_pose: None, ..config };
+    c.bench_function("pose_only/gnc_on_centers", |b| {
+        b.iter(|| workspace.solve(found.clone(), &centers).expect("pose"))
     });
     c.bench_function("encode_only/both_graphs", |b| {
         workspace.prepare(&src, &reference, &learned.classes).expect("prepare");

@@ -98,9 +98,13 @@ pub struct BoxMatch {
     axis: (f32, f32),
     /// Bounds along the reference box's length, its width and z, metres.
     pub bounds: [f32; 3],
+    /// `1 / bounds`, for the residuals.
+    inverse: [f32; 3],
     /// For a match of two elongated boxes: the yaw taking the source box's length onto the
     /// reference box's, radians, up to π.
     pub yaw: Option<f32>,
+    /// Cosine and sine of `yaw`.
+    yaw_axis: Option<(f32, f32)>,
 }
 
 impl BoxMatch {
@@ -134,24 +138,32 @@ impl BoxMatch {
             reference: reference.center,
             axis: (libm::cosf(dr), libm::sinf(dr)),
             bounds,
+            inverse: bounds.map(|b| 1.0 / b),
             yaw,
+            yaw_axis: yaw.map(|y| (libm::cosf(y), libm::sinf(y))),
         })
     }
 
-    /// Squared residual under `pose`, in units of the bounds (an inlier is below 1).
+    /// Squared residual under `pose`, in units of the bounds (an inlier is below 1). The yaw
+    /// term is the sine of the yaw difference (up to a half turn) over the sine of the bound.
     pub fn residual2(&self, pose: &BoxPose, config: &BoxPoseConfig) -> f32 {
-        let (c, s) = (libm::cosf(pose.yaw), libm::sinf(pose.yaw));
+        self.residual2_at(&Hypothesis::of(pose), &Scales::of(config))
+    }
+
+    fn residual2_at(&self, pose: &Hypothesis, scales: &Scales) -> f32 {
+        let (c, s) = (pose.cos, pose.sin);
         let (p, q, t) = (self.src, self.reference, pose.translation);
         let ex = c * p.x - s * p.y + t.x - q.x;
         let ey = s * p.x + c * p.y + t.y - q.y;
         let ez = p.z + t.z - q.z;
         let (cu, su) = self.axis;
-        let along = (cu * ex + su * ey) / self.bounds[0];
-        let across = (-su * ex + cu * ey) / self.bounds[1];
-        let up = ez / self.bounds[2];
+        let along = (cu * ex + su * ey) * self.inverse[0];
+        let across = (-su * ex + cu * ey) * self.inverse[1];
+        let up = ez * self.inverse[2];
         let mut r2 = along * along + across * across + up * up;
-        if let Some(yaw) = self.yaw {
-            let e = wrap(pose.yaw - yaw, PI) / config.yaw_bound_rad;
+        if let Some((cm, sm)) = self.yaw_axis {
+            let (rel_cos, rel_sin) = (c * cm + s * sm, s * cm - c * sm);
+            let e = if rel_cos < 0.0 { -rel_sin } else { rel_sin } * scales.inverse_sin_yaw;
             r2 += e * e;
         }
         r2
@@ -176,7 +188,50 @@ impl BoxPose {
     }
 }
 
-const PI: f32 = core::f32::consts::PI;
+/// A pose as the search holds it: the rotation by its cosine and sine (no trigonometry per
+/// hypothesis), the translation, and its score once scored.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Hypothesis {
+    cos: f32,
+    sin: f32,
+    translation: Vector3<f32>,
+    score: f32,
+}
+
+impl Hypothesis {
+    fn of(pose: &BoxPose) -> Self {
+        let (sin, cos) = (libm::sinf(pose.yaw), libm::cosf(pose.yaw));
+        Self { cos, sin, translation: pose.translation, score: pose.score }
+    }
+
+    /// The rotation by the unit vector `(cos, sin)` and the translation taking `p` onto `q`.
+    fn aligning(cos: f32, sin: f32, p: &Point3<f32>, q: &Point3<f32>) -> Self {
+        let rotated = Vector3::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y, p.z);
+        Self { cos, sin, translation: q.coords - rotated, score: 0.0 }
+    }
+
+    fn pose(&self) -> BoxPose {
+        BoxPose {
+            yaw: libm::atan2f(self.sin, self.cos),
+            translation: self.translation,
+            score: self.score,
+        }
+    }
+}
+
+/// The settings the residuals need, worked out once.
+struct Scales {
+    inverse_sin_yaw: f32,
+    yaw_weight: f32,
+}
+
+impl Scales {
+    fn of(config: &BoxPoseConfig) -> Self {
+        let sin = libm::sinf(config.yaw_bound_rad);
+        Self { inverse_sin_yaw: 1.0 / sin, yaw_weight: 1.0 / (sin * sin) }
+    }
+}
+
 const TAU: f32 = core::f32::consts::TAU;
 
 /// `a` moved by whole periods into `[−period / 2, period / 2)`.
@@ -187,79 +242,104 @@ fn wrap(a: f32, period: f32) -> f32 {
 /// The best-supported pose of `matches`, or `None` when no hypothesis can be formed (no
 /// elongated match and no usable pair).
 pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<BoxPose> {
+    let scales = Scales::of(config);
     // The best raw hypotheses, best first (ties keep the earlier one).
-    let mut best_raw: heapless::Vec<BoxPose, MAX_REFINED> = heapless::Vec::new();
+    let mut best_raw: heapless::Vec<Hypothesis, MAX_REFINED> = heapless::Vec::new();
     let keep = config.refined.clamp(1, MAX_REFINED);
-    let mut consider = |yaw: f32, translation: Vector3<f32>| {
-        let mut pose = BoxPose { yaw: wrap(yaw, TAU), translation, score: 0.0 };
-        pose.score = score(matches, &pose, config);
-        if !pose.score.is_finite() {
-            return;
-        }
-        let at = best_raw.iter().position(|b| pose.score > b.score).unwrap_or(best_raw.len());
+    let mut consider = |mut hypothesis: Hypothesis| {
+        // Only a score above the last one kept can enter.
+        let floor = if best_raw.len() == keep { best_raw.last().map(|b| b.score) } else { None };
+        let Some(score) = score_above(matches, &hypothesis, &scales, floor) else { return };
+        hypothesis.score = score;
+        let at = best_raw.iter().position(|b| score > b.score).unwrap_or(best_raw.len());
         if at < keep {
             if best_raw.len() == keep {
                 best_raw.pop();
             }
             // `at` ≤ len and len < capacity here, so the insert cannot fail.
-            let _ = best_raw.insert(at, pose);
+            let _ = best_raw.insert(at, hypothesis);
         }
     };
     for m in matches {
-        if let Some(yaw) = m.yaw {
-            for yaw in [yaw, yaw + PI] {
-                let r = yaw_rotation(yaw);
-                consider(yaw, m.reference.coords - r * m.src.coords);
+        if let Some((cos, sin)) = m.yaw_axis {
+            for (cos, sin) in [(cos, sin), (-cos, -sin)] {
+                consider(Hypothesis::aligning(cos, sin, &m.src, &m.reference));
             }
         }
     }
     let paired = &matches[..matches.len().min(config.pair_matches)];
     for (i, a) in paired.iter().enumerate() {
         for b in &paired[i + 1..] {
-            if let Some((yaw, t)) = from_two(a, b) {
-                consider(yaw, t);
+            if let Some(hypothesis) = from_two(a, b) {
+                consider(hypothesis);
             }
         }
     }
-    let mut best: Option<BoxPose> = None;
+    let mut best: Option<Hypothesis> = None;
     for start in best_raw {
-        let refined = refine(matches, start, config);
+        let refined = refine(matches, start, config, &scales);
         if best.is_none_or(|b| refined.score > b.score) {
             best = Some(refined);
         }
     }
-    best
+    best.map(|b| b.pose())
 }
 
 /// Least separation of two source centers (and most disagreement of their distance with the
 /// reference one) for a pair hypothesis, metres.
 const PAIR_MIN_SEPARATION_M: f32 = 0.5;
 
-/// Yaw and translation aligning the segment between two matches' centers.
-fn from_two(a: &BoxMatch, b: &BoxMatch) -> Option<(f32, Vector3<f32>)> {
+/// The rotation turning the segment between two matches' source centers onto the one between
+/// their reference centers (horizontally), and the translation aligning the midpoints.
+fn from_two(a: &BoxMatch, b: &BoxMatch) -> Option<Hypothesis> {
     let dp = (b.src.x - a.src.x, b.src.y - a.src.y);
     let dq = (b.reference.x - a.reference.x, b.reference.y - a.reference.y);
-    let (np, nq) = (libm::hypotf(dp.0, dp.1), libm::hypotf(dq.0, dq.1));
+    let (np, nq) = (libm::sqrtf(dp.0 * dp.0 + dp.1 * dp.1), libm::sqrtf(dq.0 * dq.0 + dq.1 * dq.1));
     if np < PAIR_MIN_SEPARATION_M || libm::fabsf(np - nq) > PAIR_MIN_SEPARATION_M {
         return None;
     }
-    let yaw = libm::atan2f(dq.1, dq.0) - libm::atan2f(dp.1, dp.0);
-    let r = yaw_rotation(yaw);
-    let mid_p = (a.src.coords + b.src.coords) / 2.0;
-    let mid_q = (a.reference.coords + b.reference.coords) / 2.0;
-    Some((yaw, mid_q - r * mid_p))
+    let norm = np * nq;
+    let cos = (dp.0 * dq.0 + dp.1 * dq.1) / norm;
+    let sin = (dp.0 * dq.1 - dp.1 * dq.0) / norm;
+    let mid_p = Point3::from((a.src.coords + b.src.coords) / 2.0);
+    let mid_q = Point3::from((a.reference.coords + b.reference.coords) / 2.0);
+    Some(Hypothesis::aligning(cos, sin, &mid_p, &mid_q))
 }
 
-fn score(matches: &[BoxMatch], pose: &BoxPose, config: &BoxPoseConfig) -> f32 {
-    matches.iter().map(|m| (1.0 - m.residual2(pose, config)).max(0.0)).sum()
+/// Margin of [`score_above`]'s bound, far above the rounding of a sum of ≤ 1 terms.
+const SCORE_BOUND_SLACK: f32 = 1e-3;
+
+/// The score of `pose`, or `None` as soon as it cannot beat `floor` (every remaining match
+/// adds at most 1) or is not finite: the hypotheses it drops could not have been kept.
+fn score_above(
+    matches: &[BoxMatch],
+    pose: &Hypothesis,
+    scales: &Scales,
+    floor: Option<f32>,
+) -> Option<f32> {
+    let mut total = 0.0f32;
+    for (k, m) in matches.iter().enumerate() {
+        total += (1.0 - m.residual2_at(pose, scales)).max(0.0);
+        let left = (matches.len() - k - 1) as f32;
+        if floor.is_some_and(|floor| total + left + SCORE_BOUND_SLACK <= floor) {
+            return None;
+        }
+    }
+    total.is_finite().then_some(total)
 }
 
 /// Weighted least squares on the inliers of `pose`, again until the pose stops changing.
-fn refine(matches: &[BoxMatch], mut pose: BoxPose, config: &BoxPoseConfig) -> BoxPose {
+fn refine(
+    matches: &[BoxMatch],
+    mut pose: Hypothesis,
+    config: &BoxPoseConfig,
+    scales: &Scales,
+) -> Hypothesis {
     for _ in 0..config.refine_rounds {
-        let Some(mut next) = solve_inliers(matches, &pose, config) else { break };
-        next.score = score(matches, &next, config);
-        if !next.score.is_finite() || (next.yaw, next.translation) == (pose.yaw, pose.translation) {
+        let Some(mut next) = solve_inliers(matches, &pose, scales) else { break };
+        let Some(score) = score_above(matches, &next, scales, None) else { break };
+        next.score = score;
+        if (next.cos, next.sin, next.translation) == (pose.cos, pose.sin, pose.translation) {
             break;
         }
         pose = next;
@@ -268,31 +348,28 @@ fn refine(matches: &[BoxMatch], mut pose: BoxPose, config: &BoxPoseConfig) -> Bo
 }
 
 /// The pose minimising the bounded residuals of the inliers of `around` (each axis weighed by
-/// 1 / bound², the yaw of elongated matches by 1 / yaw bound², taken within π of `around`'s).
+/// 1 / bound², the yaw of elongated matches by 1 / sin² of the yaw bound, each taken within a
+/// quarter turn of `around`'s).
 ///
 /// Linear in `(cos θ, sin θ, t_x, t_y)` with the unit-norm constraint dropped; the rotation is
 /// then normalised and the translation solved again for it; `t_z` is the weighted mean.
-fn solve_inliers(
-    matches: &[BoxMatch],
-    around: &BoxPose,
-    config: &BoxPoseConfig,
-) -> Option<BoxPose> {
+fn solve_inliers(matches: &[BoxMatch], around: &Hypothesis, scales: &Scales) -> Option<Hypothesis> {
     let mut normal = [[0.0f32; 4]; 4];
     let mut rhs = [0.0f32; 4];
     let (mut z_sum, mut z_weight) = (0.0f32, 0.0f32);
     let mut inliers = 0usize;
-    for m in matches.iter().filter(|m| m.residual2(around, config) < 1.0) {
+    for m in matches.iter().filter(|m| m.residual2_at(around, scales) < 1.0) {
         inliers += 1;
         let (p, q, (cu, su)) = (m.src, m.reference, m.axis);
         // x and y of R p + t as rows over (c, s, t_x, t_y).
         let jx = [p.x, -p.y, 1.0, 0.0];
         let jy = [p.y, p.x, 0.0, 1.0];
         let rows = [
-            (cu, su, cu * q.x + su * q.y, m.bounds[0]),
-            (-su, cu, -su * q.x + cu * q.y, m.bounds[1]),
+            (cu, su, cu * q.x + su * q.y, m.inverse[0]),
+            (-su, cu, -su * q.x + cu * q.y, m.inverse[1]),
         ];
-        for (a, b, target, bound) in rows {
-            let w = 1.0 / (bound * bound);
+        for (a, b, target, inverse) in rows {
+            let w = inverse * inverse;
             let j: [f32; 4] = core::array::from_fn(|k| a * jx[k] + b * jy[k]);
             for r in 0..4 {
                 rhs[r] += w * j[r] * target;
@@ -301,15 +378,16 @@ fn solve_inliers(
                 }
             }
         }
-        if let Some(yaw) = m.yaw {
-            let yaw = around.yaw + wrap(yaw - around.yaw, PI);
-            let w = 1.0 / (config.yaw_bound_rad * config.yaw_bound_rad);
+        if let Some((cm, sm)) = m.yaw_axis {
+            // The match's yaw or the opposite one, whichever is nearer `around`'s.
+            let sign = if around.cos * cm + around.sin * sm < 0.0 { -1.0 } else { 1.0 };
+            let w = scales.yaw_weight;
             normal[0][0] += w;
             normal[1][1] += w;
-            rhs[0] += w * libm::cosf(yaw);
-            rhs[1] += w * libm::sinf(yaw);
+            rhs[0] += w * sign * cm;
+            rhs[1] += w * sign * sm;
         }
-        let w = 1.0 / (m.bounds[2] * m.bounds[2]);
+        let w = m.inverse[2] * m.inverse[2];
         z_sum += w * (q.z - p.z);
         z_weight += w;
     }
@@ -317,15 +395,18 @@ fn solve_inliers(
         return None;
     }
     let x = solve4(normal, rhs)?;
-    let yaw = libm::atan2f(x[1], x[0]);
-    let (c, s) = (libm::cosf(yaw), libm::sinf(yaw));
+    let norm = libm::sqrtf(x[0] * x[0] + x[1] * x[1]);
+    if !(norm.is_finite() && norm > 0.0) {
+        return None;
+    }
+    let (c, s) = (x[0] / norm, x[1] / norm);
     // The translation for that rotation.
     let (mut n2, mut r2) = ([[0.0f32; 2]; 2], [0.0f32; 2]);
-    for m in matches.iter().filter(|m| m.residual2(around, config) < 1.0) {
+    for m in matches.iter().filter(|m| m.residual2_at(around, scales) < 1.0) {
         let (p, q, (cu, su)) = (m.src, m.reference, m.axis);
         let (ex, ey) = (c * p.x - s * p.y - q.x, s * p.x + c * p.y - q.y);
-        for (a, b, bound) in [(cu, su, m.bounds[0]), (-su, cu, m.bounds[1])] {
-            let w = 1.0 / (bound * bound);
+        for (a, b, inverse) in [(cu, su, m.inverse[0]), (-su, cu, m.inverse[1])] {
+            let w = inverse * inverse;
             let target = -(a * ex + b * ey);
             let j = [a, b];
             for r in 0..2 {
@@ -343,8 +424,13 @@ fn solve_inliers(
     }
     let tx = (r2[0] * n2[1][1] - n2[0][1] * r2[1]) / det;
     let ty = (n2[0][0] * r2[1] - n2[1][0] * r2[0]) / det;
-    let pose = BoxPose { yaw, translation: Vector3::new(tx, ty, z_sum / z_weight), score: 0.0 };
-    (pose.yaw.is_finite() && pose.translation.iter().all(|v| v.is_finite())).then_some(pose)
+    let translation = Vector3::new(tx, ty, z_sum / z_weight);
+    translation.iter().all(|v| v.is_finite()).then_some(Hypothesis {
+        cos: c,
+        sin: s,
+        translation,
+        score: 0.0,
+    })
 }
 
 /// `A x = b` for a 4 × 4 system by Gaussian elimination with partial pivoting; `None` when it
