@@ -246,7 +246,8 @@ pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<Bo
     // The best raw hypotheses, best first (ties keep the earlier one).
     let mut best_raw: heapless::Vec<Hypothesis, MAX_REFINED> = heapless::Vec::new();
     let keep = config.refined.clamp(1, MAX_REFINED);
-    let mut consider = |mut hypothesis: Hypothesis| {
+    let consider = |mut hypothesis: Hypothesis,
+                    best_raw: &mut heapless::Vec<Hypothesis, MAX_REFINED>| {
         // Only a score above the last one kept can enter.
         let floor = if best_raw.len() == keep { best_raw.last().map(|b| b.score) } else { None };
         let Some(score) = score_above(matches, &hypothesis, &scales, floor) else { return };
@@ -263,15 +264,22 @@ pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<Bo
     for m in matches {
         if let Some((cos, sin)) = m.yaw_axis {
             for (cos, sin) in [(cos, sin), (-cos, -sin)] {
-                consider(Hypothesis::aligning(cos, sin, &m.src, &m.reference));
+                consider(Hypothesis::aligning(cos, sin, &m.src, &m.reference), &mut best_raw);
             }
         }
     }
     let paired = &matches[..matches.len().min(config.pair_matches)];
     for (i, a) in paired.iter().enumerate() {
         for b in &paired[i + 1..] {
+            // A pair the best hypothesis so far already explains would propose about it again.
+            let best = best_raw.first().copied();
+            if best.is_some_and(|h| {
+                a.residual2_at(&h, &scales) < 1.0 && b.residual2_at(&h, &scales) < 1.0
+            }) {
+                continue;
+            }
             if let Some(hypothesis) = from_two(a, b) {
-                consider(hypothesis);
+                consider(hypothesis, &mut best_raw);
             }
         }
     }
