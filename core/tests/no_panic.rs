@@ -10,7 +10,10 @@ use sgreg_core::matching::{
     DescriptorScoreConfig, Descriptors, Match, NodeMatchConfig, ScoreMatrix, SinkhornConfig,
     match_nodes, mutual_top_k, sinkhorn_assignment,
 };
-use sgreg_core::pose::{Correspondences, GncConfig, Model, gnc_tls, solve_weighted};
+use sgreg_core::pose::{
+    BoxMatch, BoxPoseConfig, Correspondences, GncConfig, Model, OrientedBox, gnc_tls,
+    register_boxes, solve_weighted,
+};
 use sgreg_core::{Matrix3, Point3, Vector3};
 
 fn any_f32() -> impl Strategy<Value = f32> {
@@ -36,8 +39,27 @@ fn any_node() -> impl Strategy<Value = Node> {
         })
 }
 
+fn any_box() -> impl Strategy<Value = OrientedBox> {
+    ([any_f32(), any_f32(), any_f32()], [any_f32(), any_f32(), any_f32()], any_f32()).prop_map(
+        |(c, e, yaw)| OrientedBox { center: Point3::from(c), extent: Vector3::from(e), yaw },
+    )
+}
+
 proptest! {
     #![proptest_config(config(256))]
+
+    #[test]
+    fn box_pose_takes_any_boxes(pairs in prop::collection::vec((any_box(), any_box()), 0..24)) {
+        let config = BoxPoseConfig::default();
+        let matches: Vec<BoxMatch> =
+            pairs.iter().filter_map(|(a, b)| BoxMatch::new(a, b, &config)).collect();
+        if let Some(pose) = register_boxes(&matches, &config) {
+            prop_assert!(pose.yaw.is_finite() && pose.translation.iter().all(|v| v.is_finite()));
+            for m in &matches {
+                let _ = m.residual2(&pose, &config);
+            }
+        }
+    }
 
     #[test]
     fn graph_edges_triplets_descriptors(nodes in prop::collection::vec(any_node(), 0..40)) {
