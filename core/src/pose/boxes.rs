@@ -10,9 +10,11 @@
 //!
 //! The pose is found by hypothesise-and-verify: each elongated match gives two hypotheses
 //! (its yaw and the yaw + π, translation from its centers), each pair of matches one (yaw and
-//! translation from the two center pairs). Every hypothesis is scored by the truncated
-//! quadratic `Σ max(0, 1 − r²)` over all matches (`r` in units of the bounds); the best few are
-//! refined by weighted least squares on their inliers, and the best refined score wins.
+//! translation from the two center pairs; skipped when the best hypothesis so far already
+//! explains both matches). Every hypothesis is scored by the truncated quadratic
+//! `Σ max(0, 1 − r²)` over all matches (`r` in units of the bounds); the best few are refined by
+//! weighted least squares on their inliers, and the best refined score wins. Rotations are held
+//! as (cos, sin), so the search needs no trigonometry per hypothesis.
 //! Deterministic: fixed order, ties to the earlier hypothesis, no heap.
 
 use nalgebra::{Point3, Vector3};
