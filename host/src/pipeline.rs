@@ -342,7 +342,7 @@ pub fn register_learned_with(
     // cut walls and cabinets whose centers disagree by metres along their length (on the
     // training scenes with FPFH shape fusion: 45 / 46 registered and 3.4 % false accepts with
     // the clique, 46 / 46 and none without). The clique stays for GNC on centers.
-    let clique: Vec<usize> = if by_boxes(workspace, &found, &config) {
+    let clique: Vec<usize> = if workspace.solves_on_boxes(&found, &config) {
         (0..found.len()).collect()
     } else {
         let ps: Vec<Point3<f32>> = matches.iter().map(|m| m.src_center).collect();
@@ -363,23 +363,6 @@ pub fn register_learned_with(
         r.pose
     });
     Ok(Registration { matches, pose, stage_ms: [graph_ms, match_ms, pose_ms] })
-}
-
-/// True when the core will solve `found` from the matched boxes: the config asks for it and
-/// every matched node has a box yaw.
-fn by_boxes(
-    workspace: &Workspace,
-    found: &[sgreg_core::matching::Match],
-    config: &CoarseConfig,
-) -> bool {
-    let [g_src, g_ref] = workspace.graphs();
-    let has_yaw = |nodes: &[sgreg_core::graph::Node], i: u16| {
-        nodes.get(usize::from(i)).is_some_and(|n| n.yaw.is_some())
-    };
-    config.box_pose.is_some()
-        && found
-            .iter()
-            .all(|m| has_yaw(g_src.nodes(), m.src) && has_yaw(g_ref.nodes(), m.reference))
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@ use super::{CoarseConfig, CoarseError, CoarseResult};
 use crate::encode::{Feature, NEIGHBOUR_CACHE, feature_scores};
 use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{Descriptors, Match, match_nodes};
-use crate::pose::{BoxMatch, BoxPoseConfig, GncResult, OrientedBox, register_boxes};
+use crate::pose::{BoxMatch, BoxPoseConfig, GncResult, OrientedBox, box_inliers, register_boxes};
 
 /// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches,
 /// the encoder keeping `C` neighbour terms (more entries: fewer recomputed terms, the same
@@ -143,6 +143,18 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
         self.buffers.solve_owned(matches, |i| node(src, i), |j| node(reference, j), config)
     }
 
+    /// True when [`Self::solve`] takes `matches` to the box pose: the config asks for it and
+    /// every matched node has a box yaw (it still falls back to GNC if the boxes give no
+    /// hypothesis). The host skips its center clique then.
+    pub fn solves_on_boxes(&self, matches: &[Match], config: &CoarseConfig) -> bool {
+        let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
+        let has_yaw = |nodes: &[crate::graph::Node], i: u16| {
+            nodes.get(usize::from(i)).is_some_and(|n| n.yaw.is_some())
+        };
+        config.box_pose.is_some()
+            && matches.iter().all(|m| has_yaw(src, m.src) && has_yaw(reference, m.reference))
+    }
+
     /// The box pose of `matches` with each match's inlier flag; `None` when a matched node has
     /// no yaw or the boxes give no hypothesis.
     fn solve_boxes(
@@ -161,8 +173,7 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
             self.boxes.push(BoxMatch::new(&a, &b, rule)?).ok()?;
         }
         let pose = register_boxes(&self.boxes, rule)?;
-        let inliers: heapless::Vec<bool, M> =
-            self.boxes.iter().map(|m| m.residual2(&pose, rule) < 1.0).collect();
+        let inliers: heapless::Vec<bool, M> = box_inliers(&self.boxes, &pose, rule).collect();
         let inlier_count = inliers.iter().filter(|&&i| i).count();
         let result = GncResult {
             transform: pose.transform(),

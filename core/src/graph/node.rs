@@ -71,13 +71,6 @@ impl Node {
         [self.extent.x, self.extent.y]
     }
 
-    /// Direction of the box's longer horizontal side, radians (up to a half turn); `None`
-    /// without a yaw.
-    pub fn length_yaw(&self) -> Option<f32> {
-        let yaw = self.yaw?;
-        Some(if self.extent.x >= self.extent.y { yaw } else { yaw + core::f32::consts::FRAC_PI_2 })
-    }
-
     /// Half the box diagonal, metres: the published node radius `r = |b| / 2`.
     pub fn half_diagonal(&self) -> f32 {
         0.5 * self.extent.norm()

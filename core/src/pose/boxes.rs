@@ -172,6 +172,17 @@ impl BoxMatch {
     }
 }
 
+/// Whether each of `matches` is an inlier of `pose` (residual below 1, as
+/// [`BoxMatch::residual2`]), the pose's rotation worked out once for all of them.
+pub fn inliers<'a>(
+    matches: &'a [BoxMatch],
+    pose: &BoxPose,
+    config: &BoxPoseConfig,
+) -> impl Iterator<Item = bool> + 'a {
+    let (hypothesis, scales) = (Hypothesis::of(pose), Scales::of(config));
+    matches.iter().map(move |m| m.residual2_at(&hypothesis, &scales) < 1.0)
+}
+
 /// A 4-DoF `T_ref_src` and how well the matches support it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoxPose {
@@ -524,9 +535,8 @@ mod tests {
         let pose = register_boxes(&matches, &config).expect("a pose");
         assert!(libm::fabsf(wrap(pose.yaw - yaw, TAU)) < 0.03, "yaw {}", pose.yaw);
         assert!((pose.translation - t).norm() < 0.15, "t {:?}", pose.translation);
-        let inliers: heapless::Vec<bool, 8> =
-            matches.iter().map(|m| m.residual2(&pose, &config) < 1.0).collect();
-        assert_eq!(&inliers[..], &[true, true, true, true, false, false]);
+        let flags: heapless::Vec<bool, 8> = inliers(&matches, &pose, &config).collect();
+        assert_eq!(&flags[..], &[true, true, true, true, false, false]);
         // The same input gives the same bits.
         assert_eq!(register_boxes(&matches, &config), Some(pose));
     }

@@ -8,7 +8,10 @@ mod closed_form;
 mod gnc;
 mod residual;
 
-pub use boxes::{BoxMatch, BoxPose, BoxPoseConfig, MAX_REFINED, OrientedBox, register_boxes};
+pub use boxes::{
+    BoxMatch, BoxPose, BoxPoseConfig, MAX_REFINED, OrientedBox, inliers as box_inliers,
+    register_boxes,
+};
 pub use closed_form::{solve_weighted, yaw_rotation};
 pub use gnc::{GncConfig, GncResult, gnc_tls};
 pub use residual::{MAHALANOBIS_FLOOR_M, Residual};
