@@ -518,11 +518,17 @@ fn attend<const N: usize, const K: usize, const C: usize>(
     }
     let m_unit = model.dims.x0_scale / (1u32 << model.dims.shift_m) as f32;
     let inv_count = 1.0 / count as f32;
-    for (c, m) in message.iter_mut().enumerate() {
-        let mut sum = 0.0f32;
-        for (w, slot) in weights.iter().zip(qkv) {
-            sum += w * f32::from_bits(slot[2 * QKV + c] as u32);
+    // Triplet by triplet, all channels at once (a loop that vectorises; channel by channel it
+    // read one value per 768-byte row): each channel still sums its triplets in order, from
+    // 0.0, so the bits are those of the channel-by-channel loop.
+    let mut sums = [0.0f32; QKV];
+    for (w, slot) in weights.iter().zip(qkv) {
+        let values = slot[2 * QKV..].iter();
+        for (sum, v) in sums.iter_mut().zip(values) {
+            *sum += w * f32::from_bits(*v as u32);
         }
+    }
+    for (m, sum) in message.iter_mut().zip(sums) {
         *m = round_i16(sum * inv_count / m_unit);
     }
     Ok(message)
