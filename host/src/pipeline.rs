@@ -121,14 +121,16 @@ pub(crate) fn ms(since: Instant) -> f64 {
 /// How node matches are proposed before the pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum CoarseMethod {
-    /// The learned int8 encoder (the shipped weights), dual softmax, mutual top-3, then the
-    /// maximum clique of center-consistent matches (2 × 1.0 m) and GNC on it.
+    /// The learned int8 encoder (the shipped weights), dual softmax, mutual top-3, then the pose
+    /// from the matched boxes when every matched node has a box yaw (else the maximum clique
+    /// of center-consistent matches, 2 × 1.0 m, and GNC on it).
     #[default]
     Learned,
-    /// The core's training-free descriptors, dual softmax, mutual top-3, GNC.
+    /// The core's training-free descriptors, dual softmax, mutual top-3, then the pose from the
+    /// matched boxes when every matched node has a box yaw (else GNC on centers).
     Descriptor,
     /// Every same-label pair is a candidate; the maximum clique of pairwise-consistent
-    /// candidates (centers, 2 × 1.0 m, DESIGN §5 coarse-only) is kept.
+    /// candidates (centers, 2 × 1.0 m, DESIGN §5 coarse-only) is kept, and GNC on its centers.
     LabelClique,
 }
 
@@ -286,10 +288,10 @@ pub fn register_coarse(
 }
 
 /// Coarse registration with the learned encoder (estimates `T_ref_src`): the core encodes both
-/// graphs and matches nodes (dual softmax, mutual top-3); the host keeps the maximum clique of
-/// matches whose center distances agree within [`CENTER_CLIQUE_THRESHOLD_M`] (DESIGN §5), and
-/// the core solves the pose on it (from the matched boxes when both scenes carry box yaws,
-/// [`sgreg_core::pose::register_boxes`]; else GNC-TLS on the centers).
+/// graphs and matches nodes (dual softmax, mutual top-3); the core solves the pose from every
+/// match's boxes when each matched node has a box yaw ([`sgreg_core::pose::register_boxes`]).
+/// Otherwise the host keeps the maximum clique of matches whose center distances agree within
+/// [`CENTER_CLIQUE_THRESHOLD_M`] (DESIGN §5) and the core runs GNC-TLS on its centers.
 pub fn register_learned(
     src: &Scene,
     reference: &Scene,
