@@ -11,9 +11,11 @@
 //! The pose is found by hypothesise-and-verify: each elongated match gives two hypotheses
 //! (its yaw and the yaw + π, translation from its centers), each pair of matches one (yaw and
 //! translation from the two center pairs; skipped when the best hypothesis so far already
-//! explains both matches). Every hypothesis is scored by the truncated quadratic
-//! `Σ max(0, 1 − r²)` over all matches (`r` in units of the bounds); the best few are refined by
-//! weighted least squares on their inliers, and the best refined score wins. Rotations are held
+//! explains both matches). Every hypothesis is scored by the weighted truncated quadratic
+//! `Σ w · max(0, 1 − r²)` over all matches (`r` in units of the bounds; `w` = 1 for a match
+//! whose horizontal bounds are tight, less for one that places its object only to a metre); the
+//! best few are refined by weighted least squares on their inliers, and the best refined score
+//! wins. Rotations are held
 //! as (cos, sin), so the search needs no trigonometry per hypothesis.
 //! Deterministic: fixed order, ties to the earlier hypothesis, no heap.
 
@@ -38,6 +40,18 @@ pub struct BoxPoseConfig {
     pub along_length_share: f32,
     /// Bound of the yaw residual of an elongated match, radians.
     pub yaw_bound_rad: f32,
+    /// A match whose two horizontal bounds are both within this counts fully in a
+    /// hypothesis's score; a looser one counts `√(full_weight_bound_m / its larger horizontal
+    /// bound)`: a cut wall or a floor, whose center is known to a metre, says less about the
+    /// pose than a chair known to centimetres. Infinity (or a value that is not positive)
+    /// weighs every match 1.
+    ///
+    /// Chosen on the training scenes with weaker matches than the shipped encoder's (the
+    /// training-free descriptors, and the x⁰-only ablation's), where the box pose still misses
+    /// pairs: 39 and 40 of 46 registered with every match weighing 1, 41 and 41 with 0.2 m (the
+    /// acceptance rule's tight bound; four weightings tried, this the best). The shipped
+    /// encoder's and the shape-fused matches stay at 46 / 46.
+    pub full_weight_bound_m: f32,
     /// Matches (in the given order) whose pairs are hypotheses: bounds the work at
     /// `pair_matches² / 2` hypotheses.
     pub pair_matches: usize,
@@ -55,6 +69,7 @@ impl Default for BoxPoseConfig {
             elongation: 2.0,
             along_length_share: 0.6,
             yaw_bound_rad: 10.0 * core::f32::consts::PI / 180.0,
+            full_weight_bound_m: 0.2,
             pair_matches: 64,
             refined: MAX_REFINED,
             refine_rounds: 10,
@@ -107,6 +122,8 @@ pub struct BoxMatch {
     pub yaw: Option<f32>,
     /// Cosine and sine of `yaw`.
     yaw_axis: Option<(f32, f32)>,
+    /// Weight in a hypothesis's score, in (0, 1] ([`BoxPoseConfig::full_weight_bound_m`]).
+    pub weight: f32,
 }
 
 impl BoxMatch {
@@ -135,6 +152,9 @@ impl BoxMatch {
         if !bounds.iter().all(|b| b.is_finite() && *b > 0.0) {
             return None;
         }
+        // A setting that is not positive (or NaN) weighs every match 1.
+        let ratio = config.full_weight_bound_m / bounds[0].max(bounds[1]);
+        let weight = if ratio > 0.0 && ratio < 1.0 { libm::sqrtf(ratio) } else { 1.0 };
         Some(Self {
             src: src.center,
             reference: reference.center,
@@ -143,13 +163,14 @@ impl BoxMatch {
             inverse: bounds.map(|b| 1.0 / b),
             yaw,
             yaw_axis: yaw.map(|y| (libm::cosf(y), libm::sinf(y))),
+            weight,
         })
     }
 
     /// Squared residual under `pose`, in units of the bounds (an inlier is below 1). The yaw
     /// term is the sine of the yaw difference (up to a half turn) over the sine of the bound.
     pub fn residual2(&self, pose: &BoxPose, config: &BoxPoseConfig) -> f32 {
-        self.residual2_at(&Hypothesis::of(pose), &Scales::of(config))
+        self.residual2_at(&Hypothesis::of(pose), &Scales::of(config, &[]))
     }
 
     fn residual2_at(&self, pose: &Hypothesis, scales: &Scales) -> f32 {
@@ -179,7 +200,7 @@ pub fn inliers<'a>(
     pose: &BoxPose,
     config: &BoxPoseConfig,
 ) -> impl Iterator<Item = bool> + 'a {
-    let (hypothesis, scales) = (Hypothesis::of(pose), Scales::of(config));
+    let (hypothesis, scales) = (Hypothesis::of(pose), Scales::of(config, &[]));
     matches.iter().map(move |m| m.residual2_at(&hypothesis, &scales) < 1.0)
 }
 
@@ -190,7 +211,7 @@ pub struct BoxPose {
     pub yaw: f32,
     /// Translation, metres.
     pub translation: Vector3<f32>,
-    /// `Σ max(0, 1 − r²)` over the matches.
+    /// `Σ w · max(0, 1 − r²)` over the matches (`w`: [`BoxMatch::weight`]).
     pub score: f32,
 }
 
@@ -232,16 +253,18 @@ impl Hypothesis {
     }
 }
 
-/// The settings the residuals need, worked out once.
+/// The settings the residuals need, worked out once, and the matches' total weight.
 struct Scales {
     inverse_sin_yaw: f32,
     yaw_weight: f32,
+    total_weight: f32,
 }
 
 impl Scales {
-    fn of(config: &BoxPoseConfig) -> Self {
+    fn of(config: &BoxPoseConfig, matches: &[BoxMatch]) -> Self {
         let sin = libm::sinf(config.yaw_bound_rad);
-        Self { inverse_sin_yaw: 1.0 / sin, yaw_weight: 1.0 / (sin * sin) }
+        let total_weight = matches.iter().map(|m| m.weight).sum();
+        Self { inverse_sin_yaw: 1.0 / sin, yaw_weight: 1.0 / (sin * sin), total_weight }
     }
 }
 
@@ -255,7 +278,7 @@ fn wrap(a: f32, period: f32) -> f32 {
 /// The best-supported pose of `matches`, or `None` when no hypothesis can be formed (no
 /// elongated match and no usable pair).
 pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<BoxPose> {
-    let scales = Scales::of(config);
+    let scales = Scales::of(config, matches);
     // The best raw hypotheses, best first (ties keep the earlier one).
     let mut best_raw: heapless::Vec<Hypothesis, MAX_REFINED> = heapless::Vec::new();
     let keep = config.refined.clamp(1, MAX_REFINED);
@@ -327,21 +350,22 @@ fn from_two(a: &BoxMatch, b: &BoxMatch) -> Option<Hypothesis> {
     Some(Hypothesis::aligning(cos, sin, &mid_p, &mid_q))
 }
 
-/// Margin of [`score_above`]'s bound, far above the rounding of a sum of ≤ 1 terms.
+/// Margin of [`score_above`]'s bound, far above the rounding of sums of ≤ 1 terms.
 const SCORE_BOUND_SLACK: f32 = 1e-3;
 
 /// The score of `pose`, or `None` as soon as it cannot beat `floor` (every remaining match
-/// adds at most 1) or is not finite: the hypotheses it drops could not have been kept.
+/// adds at most its weight) or is not finite: the hypotheses it drops could not have been kept.
 fn score_above(
     matches: &[BoxMatch],
     pose: &Hypothesis,
     scales: &Scales,
     floor: Option<f32>,
 ) -> Option<f32> {
-    let mut total = 0.0f32;
-    for (k, m) in matches.iter().enumerate() {
-        total += (1.0 - m.residual2_at(pose, scales)).max(0.0);
-        let left = (matches.len() - k - 1) as f32;
+    let (mut total, mut seen_weight) = (0.0f32, 0.0f32);
+    for m in matches {
+        total += m.weight * (1.0 - m.residual2_at(pose, scales)).max(0.0);
+        seen_weight += m.weight;
+        let left = scales.total_weight - seen_weight;
         if floor.is_some_and(|floor| total + left + SCORE_BOUND_SLACK <= floor) {
             return None;
         }
@@ -539,6 +563,50 @@ mod tests {
         assert_eq!(&flags[..], &[true, true, true, true, false, false]);
         // The same input gives the same bits.
         assert_eq!(register_boxes(&matches, &config), Some(pose));
+    }
+
+    #[test]
+    fn three_tight_matches_outweigh_four_loose_ones_that_agree_on_another_pose() {
+        // Whole chairs (both boxes alike: bounds 0.1 m) agree on pose A; four boxes whose sides
+        // disagree by 1.4 m (bounds 1.5 m, weight √(0.2 / 1.5) ≈ 0.37) agree on pose B.
+        let (yaw_a, t_a) = (0.3f32, Vector3::new(1.0, 2.0, 0.0));
+        let (yaw_b, t_b) = (-1.0f32, Vector3::new(-6.0, 5.0, 0.0));
+        let moved = |c: [f32; 3], yaw: f32, t: Vector3<f32>| {
+            (yaw_rotation(yaw) * Point3::from(c) + t).coords.into()
+        };
+        let matches = |config: &BoxPoseConfig| {
+            let mut matches: heapless::Vec<BoxMatch, 8> = heapless::Vec::new();
+            let chair = [0.5, 0.5, 0.5];
+            for c in [[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 4.0, 0.0]] {
+                let (s, r) = (boxed(c, chair, 0.0), boxed(moved(c, yaw_a, t_a), chair, yaw_a));
+                matches.push(BoxMatch::new(&s, &r, config).unwrap()).unwrap();
+            }
+            for c in [[10.0, 10.0, 0.0], [14.0, 10.0, 0.0], [10.0, 15.0, 0.0], [15.0, 16.0, 0.0]] {
+                let s = boxed(c, [2.0, 1.8, 0.5], 0.0);
+                let r = boxed(moved(c, yaw_b, t_b), [0.6, 0.5, 0.5], yaw_b);
+                matches.push(BoxMatch::new(&s, &r, config).unwrap()).unwrap();
+            }
+            matches
+        };
+        let near = |pose: &BoxPose, yaw: f32, t: Vector3<f32>| {
+            libm::fabsf(wrap(pose.yaw - yaw, TAU)) < 1e-3 && (pose.translation - t).norm() < 1e-3
+        };
+        let config = BoxPoseConfig::default();
+        let weighted = matches(&config);
+        assert_eq!(weighted[0].weight, 1.0);
+        assert!((weighted[3].weight - libm::sqrtf(0.2 / 1.5)).abs() < 1e-6);
+        let pose = register_boxes(&weighted, &config).expect("a pose");
+        assert!(near(&pose, yaw_a, t_a), "{pose:?}");
+        assert!((pose.score - 3.0).abs() < 1e-3, "{pose:?}");
+        // Every match weighing 1 (and so also a setting that is not positive), the four loose
+        // ones win.
+        for full_weight_bound_m in [f32::INFINITY, 0.0, f32::NAN] {
+            let unweighted = BoxPoseConfig { full_weight_bound_m, ..config };
+            let matches = matches(&unweighted);
+            assert!(matches.iter().all(|m| m.weight == 1.0));
+            let pose = register_boxes(&matches, &unweighted).expect("a pose");
+            assert!(near(&pose, yaw_b, t_b), "{pose:?}");
+        }
     }
 
     #[test]
