@@ -22,7 +22,8 @@ pub const STAGES: [&str; 5] = ["read", "graph", "match", "pose", "total"];
 /// Which registration to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Mode {
-    /// Node matching and a pose from the matched boxes (or centers, when a scene has no box yaws).
+    /// Node matching and a pose from the matched boxes (from centers when a matched node has no
+    /// box yaw, and always for --method label-clique).
     Coarse,
     /// Coarse, then point matching (spin images or FPFH) inside matched nodes and the robust
     /// back-end (learned coarse matches only).

@@ -122,8 +122,9 @@ pub(crate) fn ms(since: Instant) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum CoarseMethod {
     /// The learned int8 encoder (the shipped weights), dual softmax, mutual top-3, then the pose
-    /// from the matched boxes when every matched node has a box yaw (else the maximum clique
-    /// of center-consistent matches, 2 × 1.0 m, and GNC on it).
+    /// from the matched boxes when every matched node has a box yaw (GNC on every match's
+    /// centers if the boxes give no hypothesis); else the maximum clique of center-consistent
+    /// matches, 2 × 1.0 m, and GNC on it.
     #[default]
     Learned,
     /// The core's training-free descriptors, dual softmax, mutual top-3, then the pose from the
@@ -289,8 +290,9 @@ pub fn register_coarse(
 
 /// Coarse registration with the learned encoder (estimates `T_ref_src`): the core encodes both
 /// graphs and matches nodes (dual softmax, mutual top-3); the core solves the pose from every
-/// match's boxes when each matched node has a box yaw ([`sgreg_core::pose::register_boxes`]).
-/// Otherwise the host keeps the maximum clique of matches whose center distances agree within
+/// match's boxes when each matched node has a box yaw ([`sgreg_core::pose::register_boxes`];
+/// GNC-TLS on every match's centers if the boxes give no hypothesis). Otherwise the host keeps
+/// the maximum clique of matches whose center distances agree within
 /// [`CENTER_CLIQUE_THRESHOLD_M`] (DESIGN §5) and the core runs GNC-TLS on its centers.
 pub fn register_learned(
     src: &Scene,

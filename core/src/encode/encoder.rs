@@ -439,7 +439,7 @@ fn attend<const N: usize, const K: usize, const C: usize>(
     let count = own.len().min(K);
     // The geometric term splits by input block: `cos` belongs to the triplet, while `d_ij` and
     // `d_ik` depend on one neighbour only, so their terms are evaluated once per distinct
-    // neighbour in that slot. Then the loop runs channel by channel over the triplets.
+    // neighbour in that slot. Then the passes below add them into each triplet's row.
     let geometry = &mut scratch.geometry;
     let (mut distinct_j, mut distinct_k) = (0usize, 0usize);
     for (at, t) in own.iter().take(count).enumerate() {

@@ -24,7 +24,8 @@ use nalgebra::{Point3, Vector3};
 use super::{Transform, yaw_rotation};
 
 /// Settings of the box pose. The defaults were chosen on the training scenes
-/// (scene0000–0003) of the ScanNet pairs with the shipped encoder's matches.
+/// (scene0000–0003) of the ScanNet pairs: with the shipped encoder's matches, and
+/// [`Self::full_weight_bound_m`] with weaker matches (see there).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct BoxPoseConfig {
@@ -42,15 +43,17 @@ pub struct BoxPoseConfig {
     pub yaw_bound_rad: f32,
     /// A match whose two horizontal bounds are both within this counts fully in a
     /// hypothesis's score; a looser one counts `√(full_weight_bound_m / its larger horizontal
-    /// bound)`: a cut wall or a floor, whose center is known to a metre, says less about the
-    /// pose than a chair known to centimetres. Infinity (or a value that is not positive)
-    /// weighs every match 1.
+    /// bound)`: a match that places its object only to a metre (a wall or a floor, whose
+    /// center may slide along its length, or two boxes whose sides disagree) says less about
+    /// the pose than a chair placed to centimetres. Infinity, or a value that is not positive
+    /// (or NaN), weighs every match 1.
     ///
     /// Chosen on the training scenes with weaker matches than the shipped encoder's (the
     /// training-free descriptors, and the x⁰-only ablation's), where the box pose still misses
-    /// pairs: 39 and 40 of 46 registered with every match weighing 1, 41 and 41 with 0.2 m (the
-    /// acceptance rule's tight bound; four weightings tried, this the best). The shipped
-    /// encoder's and the shape-fused matches stay at 46 / 46.
+    /// pairs: 39 and 40 of 46 registered with every match weighing 1, 41 and 41 with 0.2 m
+    /// (twice [`Self::base_m`]: boxes whose sides agree within 10 cm count fully; four
+    /// weightings tried, this the best). The shipped encoder's and the shape-fused matches stay
+    /// at 46 / 46.
     pub full_weight_bound_m: f32,
     /// Matches (in the given order) whose pairs are hypotheses: bounds the work at
     /// `pair_matches² / 2` hypotheses.
@@ -123,7 +126,7 @@ pub struct BoxMatch {
     /// Cosine and sine of `yaw`.
     yaw_axis: Option<(f32, f32)>,
     /// Weight in a hypothesis's score, in (0, 1] ([`BoxPoseConfig::full_weight_bound_m`]).
-    pub weight: f32,
+    weight: f32,
 }
 
 impl BoxMatch {
@@ -152,9 +155,14 @@ impl BoxMatch {
         if !bounds.iter().all(|b| b.is_finite() && *b > 0.0) {
             return None;
         }
-        // A setting that is not positive (or NaN) weighs every match 1.
-        let ratio = config.full_weight_bound_m / bounds[0].max(bounds[1]);
-        let weight = if ratio > 0.0 && ratio < 1.0 { libm::sqrtf(ratio) } else { 1.0 };
+        // A setting that is not positive (or NaN) weighs every match 1; a positive one never
+        // less than the least positive f32 (its ratio may underflow to 0).
+        let full = config.full_weight_bound_m;
+        let weight = if full > 0.0 {
+            libm::sqrtf((full / bounds[0].max(bounds[1])).min(1.0)).max(f32::MIN_POSITIVE)
+        } else {
+            1.0
+        };
         Some(Self {
             src: src.center,
             reference: reference.center,
@@ -165,6 +173,11 @@ impl BoxMatch {
             yaw_axis: yaw.map(|y| (libm::cosf(y), libm::sinf(y))),
             weight,
         })
+    }
+
+    /// Weight of the match in a hypothesis's score, in (0, 1].
+    pub fn weight(&self) -> f32 {
+        self.weight
     }
 
     /// Squared residual under `pose`, in units of the bounds (an inlier is below 1). The yaw
@@ -593,8 +606,8 @@ mod tests {
         };
         let config = BoxPoseConfig::default();
         let weighted = matches(&config);
-        assert_eq!(weighted[0].weight, 1.0);
-        assert!((weighted[3].weight - libm::sqrtf(0.2 / 1.5)).abs() < 1e-6);
+        assert_eq!(weighted[0].weight(), 1.0);
+        assert!((weighted[3].weight() - libm::sqrtf(0.2 / 1.5)).abs() < 1e-6);
         let pose = register_boxes(&weighted, &config).expect("a pose");
         assert!(near(&pose, yaw_a, t_a), "{pose:?}");
         assert!((pose.score - 3.0).abs() < 1e-3, "{pose:?}");
@@ -603,10 +616,14 @@ mod tests {
         for full_weight_bound_m in [f32::INFINITY, 0.0, f32::NAN] {
             let unweighted = BoxPoseConfig { full_weight_bound_m, ..config };
             let matches = matches(&unweighted);
-            assert!(matches.iter().all(|m| m.weight == 1.0));
+            assert!(matches.iter().all(|m| m.weight() == 1.0));
             let pose = register_boxes(&matches, &unweighted).expect("a pose");
             assert!(near(&pose, yaw_b, t_b), "{pose:?}");
         }
+        // A tiny positive setting still weighs the loose matches least (never 0 or 1).
+        let tiny = BoxPoseConfig { full_weight_bound_m: 1e-44, ..config };
+        let loose = matches(&tiny)[3].weight();
+        assert!(loose > 0.0 && loose < matches(&tiny)[0].weight(), "{loose}");
     }
 
     #[test]
