@@ -292,14 +292,33 @@ fn wrap(a: f32, period: f32) -> f32 {
 /// elongated match and no usable pair).
 pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<BoxPose> {
     let scales = Scales::of(config, matches);
-    // The best raw hypotheses, best first (ties keep the earlier one).
+    let mut best: Option<Hypothesis> = None;
+    for start in best_raw(matches, config, &scales, true) {
+        let refined = refine(matches, start, config, &scales);
+        if best.is_none_or(|b| refined.score > b.score) {
+            best = Some(refined);
+        }
+    }
+    best.map(|b| b.pose())
+}
+
+/// The best raw hypotheses, best first (ties keep the earlier one). `prune`: drop a hypothesis
+/// as soon as its score bound shows it cannot enter (false only in the test that shows this
+/// changes nothing).
+fn best_raw(
+    matches: &[BoxMatch],
+    config: &BoxPoseConfig,
+    scales: &Scales,
+    prune: bool,
+) -> heapless::Vec<Hypothesis, MAX_REFINED> {
     let mut best_raw: heapless::Vec<Hypothesis, MAX_REFINED> = heapless::Vec::new();
     let keep = config.refined.clamp(1, MAX_REFINED);
     let consider = |mut hypothesis: Hypothesis,
                     best_raw: &mut heapless::Vec<Hypothesis, MAX_REFINED>| {
         // Only a score above the last one kept can enter.
-        let floor = if best_raw.len() == keep { best_raw.last().map(|b| b.score) } else { None };
-        let Some(score) = score_above(matches, &hypothesis, &scales, floor) else { return };
+        let full = prune && best_raw.len() == keep;
+        let floor = if full { best_raw.last().map(|b| b.score) } else { None };
+        let Some(score) = score_above(matches, &hypothesis, scales, floor) else { return };
         hypothesis.score = score;
         let at = best_raw.iter().position(|b| score > b.score).unwrap_or(best_raw.len());
         if at < keep {
@@ -323,7 +342,7 @@ pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<Bo
             // A pair the best hypothesis so far already explains would propose about it again.
             let best = best_raw.first().copied();
             if best.is_some_and(|h| {
-                a.residual2_at(&h, &scales) < 1.0 && b.residual2_at(&h, &scales) < 1.0
+                a.residual2_at(&h, scales) < 1.0 && b.residual2_at(&h, scales) < 1.0
             }) {
                 continue;
             }
@@ -332,14 +351,7 @@ pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<Bo
             }
         }
     }
-    let mut best: Option<Hypothesis> = None;
-    for start in best_raw {
-        let refined = refine(matches, start, config, &scales);
-        if best.is_none_or(|b| refined.score > b.score) {
-            best = Some(refined);
-        }
-    }
-    best.map(|b| b.pose())
+    best_raw
 }
 
 /// Least separation of two source centers (and most disagreement of their distance with the
@@ -624,6 +636,48 @@ mod tests {
         let tiny = BoxPoseConfig { full_weight_bound_m: 1e-44, ..config };
         let loose = matches(&tiny)[3].weight();
         assert!(loose > 0.0 && loose < matches(&tiny)[0].weight(), "{loose}");
+    }
+
+    #[test]
+    fn pruning_hypotheses_by_their_score_bound_changes_no_result() {
+        // Seeded scenes: a true pose, some matches of moved (and cut) boxes, the rest random,
+        // with tight, loose and elongated boxes, so the weights and the bound vary.
+        let mut state = 0x9e37_79b9_u32;
+        let mut unit = move || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 8) as f32 / (1u32 << 24) as f32
+        };
+        let config = BoxPoseConfig::default();
+        let mut poses = 0;
+        for scene in 0..60 {
+            let (yaw, t) = (unit() * TAU, Vector3::new(unit() * 20.0 - 10.0, unit() * 20.0, 0.3));
+            let count = 3 + scene % 38;
+            let mut matches: heapless::Vec<BoxMatch, 48> = heapless::Vec::new();
+            for k in 0..count {
+                let long = unit() < 0.3;
+                let extent = [
+                    if long { 2.0 + unit() * 4.0 } else { 0.3 + unit() },
+                    0.2 + unit() * 0.8,
+                    0.3 + unit(),
+                ];
+                let src = boxed([unit() * 12.0, unit() * 12.0, unit()], extent, unit() * TAU);
+                let reference = if k % 3 == 0 {
+                    boxed([unit() * 12.0, unit() * 12.0, unit()], extent, unit() * TAU)
+                } else {
+                    let cut = if long { unit() * 1.5 } else { 0.0 };
+                    seen(&src, yaw, t, cut, [unit() * 0.1, unit() * 0.1, 0.0])
+                };
+                if let Some(m) = BoxMatch::new(&src, &reference, &config) {
+                    let _ = matches.push(m);
+                }
+            }
+            // The same hypotheses kept, bit for bit, so the same refinements and pose.
+            let scales = Scales::of(&config, &matches);
+            let pruned = best_raw(&matches, &config, &scales, true);
+            assert_eq!(pruned, best_raw(&matches, &config, &scales, false), "scene {scene}");
+            poses += usize::from(pruned.len() == MAX_REFINED);
+        }
+        assert!(poses > 50, "{poses} scenes kept {MAX_REFINED} hypotheses");
     }
 
     #[test]
