@@ -503,38 +503,23 @@ fn solve_inliers(matches: &[BoxMatch], around: &Hypothesis, scales: &Scales) -> 
     })
 }
 
-/// `A x = b` for a 4 × 4 system by Gaussian elimination with partial pivoting; `None` when it
-/// is singular.
-fn solve4(mut a: [[f32; 4]; 4], mut b: [f32; 4]) -> Option<[f32; 4]> {
-    let scale = a.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
+/// `A x = b` for the 4 × 4 normal equations (nalgebra's LU with partial pivoting); `None` when
+/// a pivot is below 10⁻⁶ of the largest entry (nearly singular: too few or collinear inliers)
+/// or the solution is not finite.
+fn solve4(a: [[f32; 4]; 4], b: [f32; 4]) -> Option<[f32; 4]> {
+    let a = nalgebra::Matrix4::from_fn(|r, c| a[r][c]);
+    let scale = a.amax();
     if scale.is_nan() || scale <= 0.0 {
         return None;
     }
-    for col in 0..4 {
-        let pivot = (col..4)
-            .fold(col, |best, r| if a[r][col].abs() > a[best][col].abs() { r } else { best });
-        if a[pivot][col].is_nan() || a[pivot][col].abs() <= 1e-6 * scale {
-            return None;
-        }
-        a.swap(col, pivot);
-        b.swap(col, pivot);
-        let b_col = b[col];
-        let (upper, lower) = a.split_at_mut(col + 1);
-        let pivot_row = &upper[col];
-        for (row, target) in lower.iter_mut().zip(&mut b[col + 1..]) {
-            let f = row[col] / pivot_row[col];
-            for (x, &p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
-                *x -= f * p;
-            }
-            *target -= f * b_col;
-        }
+    let lu = a.lu();
+    let u = lu.u();
+    // Also refuses a NaN pivot.
+    if (0..4).any(|k| u[(k, k)].is_nan() || u[(k, k)].abs() <= 1e-6 * scale) {
+        return None;
     }
-    let mut x = [0.0f32; 4];
-    for r in (0..4).rev() {
-        let tail: f32 = (r + 1..4).map(|c| a[r][c] * x[c]).sum();
-        x[r] = (b[r] - tail) / a[r][r];
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
+    let x = lu.solve(&nalgebra::Vector4::from(b))?;
+    x.iter().all(|v| v.is_finite()).then(|| x.into())
 }
 
 #[cfg(test)]
