@@ -183,7 +183,7 @@ impl BoxMatch {
     /// Squared residual under `pose`, in units of the bounds (an inlier is below 1). The yaw
     /// term is the sine of the yaw difference (up to a half turn) over the sine of the bound.
     pub fn residual2(&self, pose: &BoxPose, config: &BoxPoseConfig) -> f32 {
-        self.residual2_at(&Hypothesis::of(pose), &Scales::of(config, &[]))
+        self.residual2_at(&Hypothesis::of(pose), &Scales::of(config))
     }
 
     fn residual2_at(&self, pose: &Hypothesis, scales: &Scales) -> f32 {
@@ -213,7 +213,7 @@ pub fn inliers<'a>(
     pose: &BoxPose,
     config: &BoxPoseConfig,
 ) -> impl Iterator<Item = bool> + 'a {
-    let (hypothesis, scales) = (Hypothesis::of(pose), Scales::of(config, &[]));
+    let (hypothesis, scales) = (Hypothesis::of(pose), Scales::of(config));
     matches.iter().map(move |m| m.residual2_at(&hypothesis, &scales) < 1.0)
 }
 
@@ -266,19 +266,25 @@ impl Hypothesis {
     }
 }
 
-/// The settings the residuals need, worked out once, and the matches' total weight.
+/// The settings the residuals need, worked out once.
 struct Scales {
     inverse_sin_yaw: f32,
     yaw_weight: f32,
-    total_weight: f32,
 }
 
 impl Scales {
-    fn of(config: &BoxPoseConfig, matches: &[BoxMatch]) -> Self {
+    fn of(config: &BoxPoseConfig) -> Self {
         let sin = libm::sinf(config.yaw_bound_rad);
-        let total_weight = matches.iter().map(|m| m.weight).sum();
-        Self { inverse_sin_yaw: 1.0 / sin, yaw_weight: 1.0 / (sin * sin), total_weight }
+        Self { inverse_sin_yaw: 1.0 / sin, yaw_weight: 1.0 / (sin * sin) }
     }
+}
+
+/// A score a hypothesis must beat to be kept, and the total weight of the matches (the most
+/// they can add).
+#[derive(Clone, Copy)]
+struct Floor {
+    score: f32,
+    total_weight: f32,
 }
 
 const TAU: f32 = core::f32::consts::TAU;
@@ -291,7 +297,7 @@ fn wrap(a: f32, period: f32) -> f32 {
 /// The best-supported pose of `matches`, or `None` when no hypothesis can be formed (no
 /// elongated match and no usable pair).
 pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<BoxPose> {
-    let scales = Scales::of(config, matches);
+    let scales = Scales::of(config);
     let mut best: Option<Hypothesis> = None;
     for start in best_raw(matches, config, &scales, true) {
         let refined = refine(matches, start, config, &scales);
@@ -313,11 +319,13 @@ fn best_raw(
 ) -> heapless::Vec<Hypothesis, MAX_REFINED> {
     let mut best_raw: heapless::Vec<Hypothesis, MAX_REFINED> = heapless::Vec::new();
     let keep = config.refined.clamp(1, MAX_REFINED);
+    let total_weight: f32 = matches.iter().map(|m| m.weight).sum();
     let consider = |mut hypothesis: Hypothesis,
                     best_raw: &mut heapless::Vec<Hypothesis, MAX_REFINED>| {
         // Only a score above the last one kept can enter.
         let full = prune && best_raw.len() == keep;
-        let floor = if full { best_raw.last().map(|b| b.score) } else { None };
+        let floor = if full { best_raw.last() } else { None }
+            .map(|last| Floor { score: last.score, total_weight });
         let Some(score) = score_above(matches, &hypothesis, scales, floor) else { return };
         hypothesis.score = score;
         let at = best_raw.iter().position(|b| score > b.score).unwrap_or(best_raw.len());
@@ -384,15 +392,22 @@ fn score_above(
     matches: &[BoxMatch],
     pose: &Hypothesis,
     scales: &Scales,
-    floor: Option<f32>,
+    floor: Option<Floor>,
 ) -> Option<f32> {
-    let (mut total, mut seen_weight) = (0.0f32, 0.0f32);
-    for m in matches {
-        total += m.weight * (1.0 - m.residual2_at(pose, scales)).max(0.0);
-        seen_weight += m.weight;
-        let left = scales.total_weight - seen_weight;
-        if floor.is_some_and(|floor| total + left + SCORE_BOUND_SLACK <= floor) {
-            return None;
+    let term = |m: &BoxMatch| m.weight * (1.0 - m.residual2_at(pose, scales)).max(0.0);
+    let mut total = 0.0f32;
+    match floor {
+        None => matches.iter().for_each(|m| total += term(m)),
+        Some(floor) => {
+            let mut seen_weight = 0.0f32;
+            for m in matches {
+                total += term(m);
+                seen_weight += m.weight;
+                let left = floor.total_weight - seen_weight;
+                if total + left + SCORE_BOUND_SLACK <= floor.score {
+                    return None;
+                }
+            }
         }
     }
     total.is_finite().then_some(total)
@@ -657,7 +672,7 @@ mod tests {
                 }
             }
             // The same hypotheses kept, bit for bit, so the same refinements and pose.
-            let scales = Scales::of(&config, &matches);
+            let scales = Scales::of(&config);
             let pruned = best_raw(&matches, &config, &scales, true);
             assert_eq!(pruned, best_raw(&matches, &config, &scales, false), "scene {scene}");
             poses += usize::from(pruned.len() == MAX_REFINED);
