@@ -1,0 +1,167 @@
+//! Tests of the box pose.
+
+use super::*;
+
+fn boxed(center: [f32; 3], extent: [f32; 3], yaw: f32) -> OrientedBox {
+    OrientedBox { center: Point3::from(center), extent: Vector3::from(extent), yaw }
+}
+
+/// Moves a source box into the reference frame by (yaw, t), cut along its length by `cut`
+/// metres on one end (a partial view), with `jitter` on the center.
+fn seen(b: &OrientedBox, yaw: f32, t: Vector3<f32>, cut: f32, jitter: [f32; 3]) -> OrientedBox {
+    let r = yaw_rotation(yaw);
+    let (c, s) = (libm::cosf(b.yaw), libm::sinf(b.yaw));
+    let shift = Vector3::new(c, s, 0.0) * (cut / 2.0);
+    let center = r * (b.center.coords + shift) + t + Vector3::from(jitter);
+    let mut extent = b.extent;
+    extent.x -= cut;
+    OrientedBox { center: Point3::from(center), extent, yaw: b.yaw + yaw }
+}
+
+#[test]
+fn recovers_the_pose_from_cut_walls_and_a_chair_among_wrong_matches() {
+    let (yaw, t) = (0.7f32, Vector3::new(-7.8, 1.3, 0.8));
+    let config = BoxPoseConfig::default();
+    let src = [
+        boxed([6.5, -7.2, -0.1], [3.1, 0.6, 1.1], 0.8), // cabinet row, cut in the other map
+        boxed([6.7, -7.2, 0.5], [3.1, 0.2, 0.4], 0.84), // wall, cut
+        boxed([5.3, -5.9, -0.4], [0.6, 0.6, 0.8], 3.1), // chair, whole
+        boxed([4.4, -4.0, 0.2], [1.0, 0.15, 1.6], 0.88), // door
+        boxed([2.0, -2.0, 0.0], [0.5, 0.5, 0.5], 0.0),  // wrongly matched
+        boxed([8.0, -3.0, 0.0], [0.5, 0.4, 0.5], 0.0),  // wrongly matched
+    ];
+    let refs = [
+        seen(&src[0], yaw, t, 1.2, [0.0, 0.03, 0.0]),
+        seen(&src[1], yaw, t, 1.8, [0.02, 0.0, 0.0]),
+        seen(&src[2], yaw, t, 0.0, [0.03, -0.02, 0.0]),
+        seen(&src[3], yaw, t, 0.3, [0.0, 0.0, 0.01]),
+        boxed([3.0, 4.0, 0.0], [0.5, 0.5, 0.5], 0.0),
+        boxed([-4.0, 0.5, 0.0], [0.5, 0.4, 0.5], 1.0),
+    ];
+    let matches: heapless::Vec<BoxMatch, 8> =
+        src.iter().zip(&refs).filter_map(|(s, r)| BoxMatch::new(s, r, &config)).collect();
+    assert_eq!(matches.len(), 6);
+    assert!(matches[0].yaw.is_some() && matches[2].yaw.is_none());
+    let pose = register_boxes(&matches, &config).expect("a pose");
+    assert!(libm::fabsf(wrap(pose.yaw - yaw, TAU)) < 0.03, "yaw {}", pose.yaw);
+    assert!((pose.translation - t).norm() < 0.15, "t {:?}", pose.translation);
+    let flags: heapless::Vec<bool, 8> = inliers(&matches, &pose, &config).collect();
+    assert_eq!(&flags[..], &[true, true, true, true, false, false]);
+    // The same input gives the same bits.
+    assert_eq!(register_boxes(&matches, &config), Some(pose));
+}
+
+#[test]
+fn three_tight_matches_outweigh_four_loose_ones_that_agree_on_another_pose() {
+    // Whole chairs (both boxes alike: bounds 0.1 m) agree on pose A; four boxes whose sides
+    // disagree by 1.4 m (bounds 1.5 m, weight √(0.2 / 1.5) ≈ 0.37) agree on pose B.
+    let (yaw_a, t_a) = (0.3f32, Vector3::new(1.0, 2.0, 0.0));
+    let (yaw_b, t_b) = (-1.0f32, Vector3::new(-6.0, 5.0, 0.0));
+    let moved = |c: [f32; 3], yaw: f32, t: Vector3<f32>| {
+        (yaw_rotation(yaw) * Point3::from(c) + t).coords.into()
+    };
+    let matches = |config: &BoxPoseConfig| {
+        let mut matches: heapless::Vec<BoxMatch, 8> = heapless::Vec::new();
+        let chair = [0.5, 0.5, 0.5];
+        for c in [[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 4.0, 0.0]] {
+            let (s, r) = (boxed(c, chair, 0.0), boxed(moved(c, yaw_a, t_a), chair, yaw_a));
+            matches.push(BoxMatch::new(&s, &r, config).unwrap()).unwrap();
+        }
+        for c in [[10.0, 10.0, 0.0], [14.0, 10.0, 0.0], [10.0, 15.0, 0.0], [15.0, 16.0, 0.0]] {
+            let s = boxed(c, [2.0, 1.8, 0.5], 0.0);
+            let r = boxed(moved(c, yaw_b, t_b), [0.6, 0.5, 0.5], yaw_b);
+            matches.push(BoxMatch::new(&s, &r, config).unwrap()).unwrap();
+        }
+        matches
+    };
+    let near = |pose: &BoxPose, yaw: f32, t: Vector3<f32>| {
+        libm::fabsf(wrap(pose.yaw - yaw, TAU)) < 1e-3 && (pose.translation - t).norm() < 1e-3
+    };
+    let config = BoxPoseConfig::default();
+    let weighted = matches(&config);
+    assert_eq!(weighted[0].weight(), 1.0);
+    assert!((weighted[3].weight() - libm::sqrtf(0.2 / 1.5)).abs() < 1e-6);
+    let pose = register_boxes(&weighted, &config).expect("a pose");
+    assert!(near(&pose, yaw_a, t_a), "{pose:?}");
+    assert!((pose.score - 3.0).abs() < 1e-3, "{pose:?}");
+    // Every match weighing 1 (and so also a setting that is not positive), the four loose
+    // ones win.
+    for full_weight_bound_m in [f32::INFINITY, 0.0, f32::NAN] {
+        let unweighted = BoxPoseConfig { full_weight_bound_m, ..config };
+        let matches = matches(&unweighted);
+        assert!(matches.iter().all(|m| m.weight() == 1.0));
+        let pose = register_boxes(&matches, &unweighted).expect("a pose");
+        assert!(near(&pose, yaw_b, t_b), "{pose:?}");
+    }
+    // A tiny positive setting still weighs the loose matches least (never 0 or 1).
+    let tiny = BoxPoseConfig { full_weight_bound_m: 1e-44, ..config };
+    let loose = matches(&tiny)[3].weight();
+    assert!(loose > 0.0 && loose < matches(&tiny)[0].weight(), "{loose}");
+}
+
+#[test]
+fn pruning_hypotheses_by_their_score_bound_changes_no_result() {
+    // Seeded scenes: a true pose, some matches of moved (and cut) boxes, the rest random,
+    // with tight, loose and elongated boxes, so the weights and the bound vary.
+    let mut state = 0x9e37_79b9_u32;
+    let mut unit = move || {
+        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (state >> 8) as f32 / (1u32 << 24) as f32
+    };
+    let config = BoxPoseConfig::default();
+    let mut poses = 0;
+    for scene in 0..60 {
+        let (yaw, t) = (unit() * TAU, Vector3::new(unit() * 20.0 - 10.0, unit() * 20.0, 0.3));
+        let count = 3 + scene % 38;
+        let mut matches: heapless::Vec<BoxMatch, 48> = heapless::Vec::new();
+        for k in 0..count {
+            let long = unit() < 0.3;
+            let extent = [
+                if long { 2.0 + unit() * 4.0 } else { 0.3 + unit() },
+                0.2 + unit() * 0.8,
+                0.3 + unit(),
+            ];
+            let src = boxed([unit() * 12.0, unit() * 12.0, unit()], extent, unit() * TAU);
+            let reference = if k % 3 == 0 {
+                boxed([unit() * 12.0, unit() * 12.0, unit()], extent, unit() * TAU)
+            } else {
+                let cut = if long { unit() * 1.5 } else { 0.0 };
+                seen(&src, yaw, t, cut, [unit() * 0.1, unit() * 0.1, 0.0])
+            };
+            if let Some(m) = BoxMatch::new(&src, &reference, &config) {
+                let _ = matches.push(m);
+            }
+        }
+        // The same hypotheses kept, bit for bit, so the same refinements and pose.
+        let scales = Scales::of(&config);
+        let pruned = best_raw(&matches, &config, &scales, true);
+        assert_eq!(pruned, best_raw(&matches, &config, &scales, false), "scene {scene}");
+        poses += usize::from(pruned.len() == MAX_REFINED);
+    }
+    assert!(poses > 50, "{poses} scenes kept {MAX_REFINED} hypotheses");
+}
+
+#[test]
+fn no_hypothesis_without_elongated_boxes_or_separated_pairs() {
+    let config = BoxPoseConfig::default();
+    let a = boxed([0.0, 0.0, 0.0], [0.5, 0.5, 0.5], 0.0);
+    let one = BoxMatch::new(&a, &a, &config).unwrap();
+    assert_eq!(register_boxes(&[], &config), None);
+    assert_eq!(register_boxes(&[one], &config), None);
+    assert_eq!(register_boxes(&[one, one], &config), None, "centers 0 m apart");
+}
+
+#[test]
+fn rejects_non_finite_or_negative_boxes() {
+    let config = BoxPoseConfig::default();
+    let good = boxed([0.0, 0.0, 0.0], [1.0, 0.5, 0.5], 0.0);
+    for bad in [
+        boxed([f32::NAN, 0.0, 0.0], [1.0, 0.5, 0.5], 0.0),
+        boxed([0.0, 0.0, 0.0], [1.0, f32::INFINITY, 0.5], 0.0),
+        boxed([0.0, 0.0, 0.0], [1.0, -0.5, 0.5], 0.0),
+        boxed([0.0, 0.0, 0.0], [1.0, 0.5, 0.5], f32::NAN),
+    ] {
+        assert_eq!(BoxMatch::new(&bad, &good, &config), None);
+        assert_eq!(BoxMatch::new(&good, &bad, &config), None);
+    }
+}
