@@ -3,9 +3,13 @@
 use super::prepared::{Encoder, PoseBuffers, PreparedGraph};
 use super::{CoarseConfig, CoarseError, CoarseResult};
 use crate::encode::{Feature, NEIGHBOUR_CACHE, feature_scores};
+use crate::graph::Node;
 use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
 use crate::matching::{Descriptors, Match, match_nodes};
-use crate::pose::{BoxMatch, BoxPoseConfig, GncResult, OrientedBox, box_inliers, register_boxes};
+use crate::pose::{
+    BoxMatch, BoxPoseConfig, GncResult, LabelledBox, OrientedBox, box_inliers,
+    register_boxes_in_maps,
+};
 
 /// Buffers of one coarse registration of graphs of up to `N` nodes with up to `M` matches,
 /// the encoder keeping `C` neighbour terms (more entries: fewer recomputed terms, the same
@@ -122,7 +126,8 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
         self.sides.each_ref().map(PreparedGraph::features)
     }
 
-    /// Stage 3: the pose from the matched boxes ([`register_boxes`]) when
+    /// Stage 3: the pose from the matched boxes ([`register_boxes_in_maps`], with every box of
+    /// both graphs for the label support) when
     /// [`CoarseConfig::box_pose`] is set and every matched node has a box yaw; otherwise (or
     /// when the boxes give no hypothesis) GNC-TLS on the centers of the matched nodes (bounded
     /// per match by their boxes when [`CoarseConfig::center_bounds`] is set).
@@ -172,7 +177,7 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
             let b = oriented(reference.get(usize::from(m.reference))?)?;
             self.boxes.push(BoxMatch::new(&a, &b, rule)?).ok()?;
         }
-        let pose = register_boxes(&self.boxes, rule)?;
+        let pose = register_boxes_in_maps(&self.boxes, labelled(src), labelled(reference), rule)?;
         let inliers: heapless::Vec<bool, M> = box_inliers(&self.boxes, &pose, rule).collect();
         let inlier_count = inliers.iter().filter(|&&i| i).count();
         let result = GncResult {
@@ -194,4 +199,12 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
     pub fn triplets(&self) -> [&Triplets<N>; 2] {
         self.sides.each_ref().map(PreparedGraph::triplets)
     }
+}
+
+/// The nodes with a box yaw as labelled boxes, for the box pose's label support.
+fn labelled(nodes: &[Node]) -> impl Iterator<Item = LabelledBox> + Clone + '_ {
+    nodes.iter().filter_map(|node| {
+        let oriented = OrientedBox { center: node.center, extent: node.extent, yaw: node.yaw? };
+        Some(LabelledBox { label: node.label, oriented })
+    })
 }

@@ -23,6 +23,8 @@ use nalgebra::{Point3, Vector3};
 
 use super::{Transform, yaw_rotation};
 
+mod support;
+
 /// Settings of the box pose. The defaults were chosen on the training scenes
 /// (scene0000–0003) of the ScanNet pairs: with the shipped encoder's matches, and
 /// [`Self::full_weight_bound_m`] with weaker matches (see there).
@@ -58,6 +60,31 @@ pub struct BoxPoseConfig {
     /// Matches (in the given order) whose pairs are hypotheses: bounds the work at
     /// `pair_matches² / 2` hypotheses.
     pub pair_matches: usize,
+    /// Also hypothesise the yaw of each elongated match (and the yaw + π) with the translation
+    /// of each other match that counts fully (weight 1, [`Self::full_weight_bound_m`]): a wall
+    /// can give the rotation and a chair the position when neither alone, nor a pair of
+    /// matches, gives both. At most `2 · elongated · tight` more hypotheses.
+    ///
+    /// Chosen with [`Self::label_support`], see there.
+    pub yaw_and_position: bool,
+    /// Rank the refined hypotheses by their score plus their label support: over every box of
+    /// the source map, the best `max(0, 1 − r²)` among the reference map's boxes of the same
+    /// label (`r` as for a match of the two boxes, weight 1). A pose that puts unmatched
+    /// chairs on chairs and walls on walls is preferred over one only its matches support.
+    /// Only [`register_boxes_in_maps`] sees the maps; [`register_boxes`] ranks by score.
+    ///
+    /// Chosen, with [`Self::yaw_and_position`], on 200 held-out synthetic pairs (`sgreg synth
+    /// --seed 777001`, a seed training never draws) and the ScanNet training scenes, with three
+    /// matchers (shipped encoder, training-free descriptors, x⁰-only ablation). Pairs
+    /// registered (`sgreg bench`):
+    ///
+    /// | switches | synthetic | training scenes |
+    /// |---|---|---|
+    /// | neither | 181, 157, 182 | 46, 41, 41 |
+    /// | yaw and position | 183, 160, 183 | 46, 40, 42 |
+    /// | label support | 182, 163, 184 | 46, 41, 41 |
+    /// | both | 183, 170, 186 | 46, 42, 42 |
+    pub label_support: bool,
     /// Hypotheses refined, best raw score first.
     pub refined: usize,
     /// Least-squares rounds per refinement (it stops earlier when the pose stops changing).
@@ -74,6 +101,8 @@ impl Default for BoxPoseConfig {
             yaw_bound_rad: 10.0 * core::f32::consts::PI / 180.0,
             full_weight_bound_m: 0.2,
             pair_matches: 64,
+            yaw_and_position: true,
+            label_support: true,
             refined: MAX_REFINED,
             refine_rounds: 10,
         }
@@ -105,6 +134,15 @@ impl OrientedBox {
             (e.y, e.x, self.yaw + core::f32::consts::FRAC_PI_2, e.z)
         }
     }
+}
+
+/// A node's box and label id, as the label support sees a map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabelledBox {
+    /// Label id (the label table's: equal ids, equal labels).
+    pub label: u16,
+    /// The box, in its map frame.
+    pub oriented: OrientedBox,
 }
 
 /// One node match as the box pose sees it.
@@ -295,17 +333,44 @@ fn wrap(a: f32, period: f32) -> f32 {
 }
 
 /// The best-supported pose of `matches`, or `None` when no hypothesis can be formed (no
-/// elongated match and no usable pair).
+/// elongated match and no usable pair). The refined hypotheses are ranked by their score alone
+/// ([`register_boxes_in_maps`] adds the label support of both maps).
 pub fn register_boxes(matches: &[BoxMatch], config: &BoxPoseConfig) -> Option<BoxPose> {
+    register_boxes_in_maps(matches, core::iter::empty(), core::iter::empty(), config)
+}
+
+/// [`register_boxes`], the refined hypotheses ranked by score plus label support
+/// ([`BoxPoseConfig::label_support`]) over every box of both maps (`src`: source frame,
+/// `reference`: reference frame), matched or not. The returned score is the matches' alone.
+pub fn register_boxes_in_maps<S, R>(
+    matches: &[BoxMatch],
+    src: S,
+    reference: R,
+    config: &BoxPoseConfig,
+) -> Option<BoxPose>
+where
+    S: IntoIterator<Item = LabelledBox>,
+    R: IntoIterator<Item = LabelledBox>,
+    R::IntoIter: Clone,
+{
     let scales = Scales::of(config);
-    let mut best: Option<Hypothesis> = None;
-    for start in best_raw(matches, config, &scales, true) {
-        let refined = refine(matches, start, config, &scales);
-        if best.is_none_or(|b| refined.score > b.score) {
-            best = Some(refined);
+    let refined: heapless::Vec<Hypothesis, MAX_REFINED> = best_raw(matches, config, &scales, true)
+        .into_iter()
+        .map(|start| refine(matches, start, config, &scales))
+        .collect();
+    let support = if config.label_support {
+        support::label_support(&refined, src, reference, config, &scales)
+    } else {
+        [0.0; MAX_REFINED]
+    };
+    let mut best: Option<(f32, Hypothesis)> = None;
+    for (pose, support) in refined.iter().zip(support) {
+        let rank = pose.score + support;
+        if best.is_none_or(|(b, _)| rank > b) {
+            best = Some((rank, *pose));
         }
     }
-    best.map(|b| b.pose())
+    best.map(|(_, b)| b.pose())
 }
 
 /// The best raw hypotheses, best first (ties keep the earlier one). `prune`: drop a hypothesis
@@ -356,6 +421,18 @@ fn best_raw(
             }
             if let Some(hypothesis) = from_two(a, b) {
                 consider(hypothesis, &mut best_raw);
+            }
+        }
+    }
+    if config.yaw_and_position {
+        for (i, elongated) in matches.iter().enumerate() {
+            let Some((cos, sin)) = elongated.yaw_axis else { continue };
+            for (cos, sin) in [(cos, sin), (-cos, -sin)] {
+                let tight = matches.iter().enumerate().filter(|&(j, m)| j != i && m.weight >= 1.0);
+                for (_, placed) in tight {
+                    let hypothesis = Hypothesis::aligning(cos, sin, &placed.src, &placed.reference);
+                    consider(hypothesis, &mut best_raw);
+                }
             }
         }
     }

@@ -9,8 +9,8 @@ mod gnc;
 mod residual;
 
 pub use boxes::{
-    BoxMatch, BoxPose, BoxPoseConfig, MAX_REFINED, OrientedBox, inliers as box_inliers,
-    register_boxes,
+    BoxMatch, BoxPose, BoxPoseConfig, LabelledBox, MAX_REFINED, OrientedBox,
+    inliers as box_inliers, register_boxes, register_boxes_in_maps,
 };
 pub use closed_form::{solve_weighted, yaw_rotation};
 pub use gnc::{GncConfig, GncResult, gnc_tls};

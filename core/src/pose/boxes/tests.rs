@@ -165,3 +165,71 @@ fn rejects_non_finite_or_negative_boxes() {
         assert_eq!(BoxMatch::new(&good, &bad, &config), None);
     }
 }
+
+/// Whether `pose` is (yaw, t) to within a milliradian and a millimetre.
+fn near(pose: &BoxPose, yaw: f32, t: Vector3<f32>) -> bool {
+    libm::fabsf(wrap(pose.yaw - yaw, TAU)) < 1e-3 && (pose.translation - t).norm() < 1e-3
+}
+
+#[test]
+fn a_cut_wall_gives_the_yaw_and_a_chair_the_position() {
+    // The wall is seen 1.5 m shorter in the reference map, so its center is off by 0.75 m along
+    // it; the chair, 3 m off the wall's side, is whole. Neither the wall alone nor the pair
+    // (whose segment the cut turns by ~14°) gives the pose; the wall's yaw with the chair's
+    // centers does.
+    let (yaw, t) = (0.4f32, Vector3::new(2.0, -1.0, 0.0));
+    let wall = boxed([0.0, 0.0, 1.2], [4.0, 0.2, 2.4], 0.0);
+    let chair = boxed([0.0, 3.0, 0.4], [0.5, 0.5, 0.8], 0.0);
+    let pair = |config: &BoxPoseConfig| {
+        let seen_wall = seen(&wall, yaw, t, 1.5, [0.0; 3]);
+        let seen_chair = seen(&chair, yaw, t, 0.0, [0.0; 3]);
+        [BoxMatch::new(&wall, &seen_wall, config), BoxMatch::new(&chair, &seen_chair, config)]
+            .map(|m| m.expect("usable boxes"))
+    };
+    let config = BoxPoseConfig::default();
+    assert!(config.yaw_and_position);
+    let matches = pair(&config);
+    assert!(matches[0].yaw.is_some() && matches[1].yaw.is_none() && matches[1].weight() == 1.0);
+    // Refined on both, the wall's 0.75 m along its length pulls a little.
+    let pose = register_boxes(&matches, &config).expect("a pose");
+    let yaw_error = libm::fabsf(wrap(pose.yaw - yaw, TAU));
+    assert!(yaw_error < 0.03 && (pose.translation - t).norm() < 0.1, "{pose:?}");
+    let without = BoxPoseConfig { yaw_and_position: false, ..config };
+    let pose = register_boxes(&pair(&without), &without).expect("a pose");
+    assert!((pose.translation - t).norm() > 0.5, "{pose:?}");
+}
+
+#[test]
+fn label_support_prefers_the_pose_that_lays_unmatched_boxes_on_their_like() {
+    // Two walls matched, each on its own pose and scoring alike; three tables nobody matched
+    // lie, under the true pose, on the reference map's tables.
+    let (yaw, t) = (-0.6f32, Vector3::new(4.0, 1.0, 0.0));
+    let (wrong_yaw, wrong_t) = (1.9f32, Vector3::new(-9.0, 6.0, 0.0));
+    let wall = [4.0, 0.2, 2.4];
+    let walls = [boxed([20.0, 0.0, 1.2], wall, 0.3), boxed([0.0, 0.0, 1.2], wall, 1.0)];
+    let config = BoxPoseConfig::default();
+    // The wrong one first: ties keep the earlier hypothesis.
+    let matches = [
+        BoxMatch::new(&walls[0], &seen(&walls[0], wrong_yaw, wrong_t, 0.0, [0.0; 3]), &config),
+        BoxMatch::new(&walls[1], &seen(&walls[1], yaw, t, 0.0, [0.0; 3]), &config),
+    ]
+    .map(|m| m.expect("usable boxes"));
+    let (table, chair) = (7u16, 8u16);
+    let src_tables = [[3.0, 2.0, 0.4], [-2.0, 4.0, 0.4], [1.0, -3.0, 0.4]]
+        .map(|c| LabelledBox { label: table, oriented: boxed(c, [1.2, 0.8, 0.8], 0.2) });
+    let mut reference: heapless::Vec<LabelledBox, 8> = src_tables
+        .iter()
+        .map(|b| LabelledBox { label: table, oriented: seen(&b.oriented, yaw, t, 0.0, [0.0; 3]) })
+        .collect();
+    // A chair where the wrong pose puts a table does not count for it.
+    let decoy = seen(&src_tables[0].oriented, wrong_yaw, wrong_t, 0.0, [0.0; 3]);
+    reference.push(LabelledBox { label: chair, oriented: decoy }).unwrap();
+
+    assert!(near(&register_boxes(&matches, &config).unwrap(), wrong_yaw, wrong_t));
+    let pose = register_boxes_in_maps(&matches, src_tables, reference.clone(), &config).unwrap();
+    assert!(near(&pose, yaw, t), "{pose:?}");
+    assert!((pose.score - matches[1].weight()).abs() < 1e-5, "the score is the matches' alone");
+    let without = BoxPoseConfig { label_support: false, ..config };
+    let pose = register_boxes_in_maps(&matches, src_tables, reference, &without).unwrap();
+    assert!(near(&pose, wrong_yaw, wrong_t), "{pose:?}");
+}
