@@ -10,13 +10,15 @@
 //!
 //! The pose is found by hypothesise-and-verify: each elongated match gives two hypotheses
 //! (its yaw and the yaw + π, translation from its centers), each pair of matches one (yaw and
-//! translation from the two center pairs; skipped when the best hypothesis so far already
-//! explains both matches). Every hypothesis is scored by the weighted truncated quadratic
+//! translation from the two center pairs), and each elongated match with each tight one two
+//! (the first's yaw, the second's centers); a pair of matches the best hypothesis so far
+//! already explains is skipped. Every hypothesis is scored by the weighted truncated quadratic
 //! `Σ w · max(0, 1 − r²)` over all matches (`r` in units of the bounds; `w` = 1 for a match
 //! whose horizontal bounds are tight, less for one that places its object only to a metre); the
-//! best few are refined by weighted least squares on their inliers, and the best refined score
-//! wins. Rotations are held
-//! as (cos, sin), so the search needs no trigonometry per hypothesis.
+//! best few are refined by weighted least squares on their inliers, and the refined one with
+//! the best score plus label support (how well it lays every box of one map, matched or not,
+//! on a box of the same label in the other) wins. Rotations are held as (cos, sin), so the
+//! search needs no trigonometry per hypothesis.
 //! Deterministic: fixed order, ties to the earlier hypothesis, no heap.
 
 use nalgebra::{Point3, Vector3};
@@ -409,14 +411,18 @@ fn best_raw(
             }
         }
     }
+    // A pair of matches the best hypothesis so far already explains would propose about it
+    // again.
+    let explained =
+        |a: &BoxMatch, b: &BoxMatch, best_raw: &heapless::Vec<Hypothesis, MAX_REFINED>| {
+            best_raw
+                .first()
+                .is_some_and(|h| a.residual2_at(h, scales) < 1.0 && b.residual2_at(h, scales) < 1.0)
+        };
     let paired = &matches[..matches.len().min(config.pair_matches)];
     for (i, a) in paired.iter().enumerate() {
         for b in &paired[i + 1..] {
-            // A pair the best hypothesis so far already explains would propose about it again.
-            let best = best_raw.first().copied();
-            if best.is_some_and(|h| {
-                a.residual2_at(&h, scales) < 1.0 && b.residual2_at(&h, scales) < 1.0
-            }) {
+            if explained(a, b, &best_raw) {
                 continue;
             }
             if let Some(hypothesis) = from_two(a, b) {
@@ -427,9 +433,12 @@ fn best_raw(
     if config.yaw_and_position {
         for (i, elongated) in matches.iter().enumerate() {
             let Some((cos, sin)) = elongated.yaw_axis else { continue };
+            let tight = || matches.iter().enumerate().filter(|&(j, m)| j != i && m.weight >= 1.0);
             for (cos, sin) in [(cos, sin), (-cos, -sin)] {
-                let tight = matches.iter().enumerate().filter(|&(j, m)| j != i && m.weight >= 1.0);
-                for (_, placed) in tight {
+                for (_, placed) in tight() {
+                    if explained(elongated, placed, &best_raw) {
+                        continue;
+                    }
                     let hypothesis = Hypothesis::aligning(cos, sin, &placed.src, &placed.reference);
                     consider(hypothesis, &mut best_raw);
                 }
