@@ -11,8 +11,8 @@ use sgreg_core::matching::{
     match_nodes, mutual_top_k, sinkhorn_assignment,
 };
 use sgreg_core::pose::{
-    BoxMatch, BoxPoseConfig, Correspondences, GncConfig, Model, OrientedBox, gnc_tls,
-    register_boxes, solve_weighted,
+    BoxMatch, BoxPoseConfig, Correspondences, GncConfig, LabelledBox, Model, OrientedBox, gnc_tls,
+    register_boxes, register_boxes_in_maps, solve_weighted,
 };
 use sgreg_core::{Matrix3, Point3, Vector3};
 
@@ -59,6 +59,41 @@ proptest! {
                 let _ = m.residual2(&pose, &config);
             }
         }
+    }
+
+    #[test]
+    fn box_pose_in_maps_takes_any_boxes_and_settings(
+        pairs in prop::collection::vec((any_box(), any_box()), 0..24),
+        src in prop::collection::vec((0u16..3, any_box()), 0..48),
+        reference in prop::collection::vec((0u16..3, any_box()), 0..48),
+        full_weight_bound_m in prop_oneof![any_f32(), Just(0.0), Just(f32::NAN), Just(f32::INFINITY)],
+        switches in any::<(bool, bool)>(),
+    ) {
+        let (yaw_and_position, label_support) = switches;
+        let config = BoxPoseConfig {
+            full_weight_bound_m,
+            yaw_and_position,
+            label_support,
+            ..BoxPoseConfig::default()
+        };
+        let matches: Vec<BoxMatch> =
+            pairs.iter().filter_map(|(a, b)| BoxMatch::new(a, b, &config)).collect();
+        let labelled = |boxes: &[(u16, OrientedBox)]| -> Vec<LabelledBox> {
+            boxes.iter().map(|&(label, oriented)| LabelledBox { label, oriented }).collect()
+        };
+        let (src, reference) = (labelled(&src), labelled(&reference));
+        let pose = register_boxes_in_maps(&matches, src.clone(), reference.clone(), &config);
+        if let Some(pose) = pose {
+            prop_assert!(pose.yaw.is_finite() && pose.translation.iter().all(|v| v.is_finite()));
+            prop_assert!(pose.score.is_finite() && pose.score >= 0.0);
+        }
+        // The same bits again; without label support, the maps change nothing.
+        prop_assert_eq!(register_boxes_in_maps(&matches, src.clone(), reference.clone(), &config), pose);
+        let scored = BoxPoseConfig { label_support: false, ..config };
+        prop_assert_eq!(
+            register_boxes_in_maps(&matches, src, reference, &scored),
+            register_boxes(&matches, &scored)
+        );
     }
 
     #[test]

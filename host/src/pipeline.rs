@@ -290,7 +290,7 @@ pub fn register_coarse(
 
 /// Coarse registration with the learned encoder (estimates `T_ref_src`): the core encodes both
 /// graphs and matches nodes (dual softmax, mutual top-3); the core solves the pose from every
-/// match's boxes when each matched node has a box yaw ([`sgreg_core::pose::register_boxes`];
+/// match's boxes when each matched node has a box yaw ([`sgreg_core::pose::register_boxes_in_maps`];
 /// GNC-TLS on every match's centers if the boxes give no hypothesis). Otherwise the host keeps
 /// the maximum clique of matches whose center distances agree within
 /// [`CENTER_CLIQUE_THRESHOLD_M`] (DESIGN §5) and the core runs GNC-TLS on its centers.

@@ -126,8 +126,8 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
         self.sides.each_ref().map(PreparedGraph::features)
     }
 
-    /// Stage 3: the pose from the matched boxes ([`register_boxes_in_maps`], with every box of
-    /// both graphs for the label support) when
+    /// Stage 3: the pose from the matched boxes ([`register_boxes_in_maps`], with every node
+    /// of both graphs that has a box yaw for the label support) when
     /// [`CoarseConfig::box_pose`] is set and every matched node has a box yaw; otherwise (or
     /// when the boxes give no hypothesis) GNC-TLS on the centers of the matched nodes (bounded
     /// per match by their boxes when [`CoarseConfig::center_bounds`] is set).

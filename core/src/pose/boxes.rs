@@ -12,12 +12,13 @@
 //! (its yaw and the yaw + π, translation from its centers), each pair of matches one (yaw and
 //! translation from the two center pairs), and each elongated match with each tight one two
 //! (the first's yaw, the second's centers); a pair of matches the best hypothesis so far
-//! already explains is skipped. Every hypothesis is scored by the weighted truncated quadratic
+//! already explains is skipped (a heuristic: it would mostly propose that hypothesis again). Every hypothesis is scored by the weighted truncated quadratic
 //! `Σ w · max(0, 1 − r²)` over all matches (`r` in units of the bounds; `w` = 1 for a match
 //! whose horizontal bounds are tight, less for one that places its object only to a metre); the
 //! best few are refined by weighted least squares on their inliers, and the refined one with
 //! the best score plus label support (how well it lays every box of one map, matched or not,
-//! on a box of the same label in the other) wins. Rotations are held as (cos, sin), so the
+//! on a box of the same label in the other; only when the maps are given) wins. Both
+//! additions can be switched off ([`BoxPoseConfig`]). Rotations are held as (cos, sin), so the
 //! search needs no trigonometry per hypothesis.
 //! Deterministic: fixed order, ties to the earlier hypothesis, no heap.
 
@@ -59,13 +60,15 @@ pub struct BoxPoseConfig {
     /// weightings tried, this the best). The shipped encoder's and the shape-fused matches stay
     /// at 46 / 46.
     pub full_weight_bound_m: f32,
-    /// Matches (in the given order) whose pairs are hypotheses: bounds the work at
-    /// `pair_matches² / 2` hypotheses.
+    /// Matches (in the given order) whose pairs are hypotheses, as pairs and as
+    /// [`Self::yaw_and_position`]: bounds the work at `2 · matches + 5 · pair_matches² / 2`
+    /// hypotheses.
     pub pair_matches: usize,
     /// Also hypothesise the yaw of each elongated match (and the yaw + π) with the translation
-    /// of each other match that counts fully (weight 1, [`Self::full_weight_bound_m`]): a wall
-    /// can give the rotation and a chair the position when neither alone, nor a pair of
-    /// matches, gives both. At most `2 · elongated · tight` more hypotheses.
+    /// of each other match that counts fully (weight 1, [`Self::full_weight_bound_m`]; every
+    /// match when that setting weighs all alike): a wall can give the rotation and a chair the
+    /// position when neither alone, nor a pair of matches, gives both. Among the first
+    /// [`Self::pair_matches`] matches: at most `2 · elongated · tight` more hypotheses.
     ///
     /// Chosen with [`Self::label_support`], see there.
     pub yaw_and_position: bool,
@@ -73,7 +76,10 @@ pub struct BoxPoseConfig {
     /// the source map, the best `max(0, 1 − r²)` among the reference map's boxes of the same
     /// label (`r` as for a match of the two boxes, weight 1). A pose that puts unmatched
     /// chairs on chairs and walls on walls is preferred over one only its matches support.
-    /// Only [`register_boxes_in_maps`] sees the maps; [`register_boxes`] ranks by score.
+    /// Matched boxes count in both terms, and the support (up to the number of source boxes)
+    /// can outweigh the score (up to the matches' total weight): it only chooses among the
+    /// hypotheses the matches proposed. Only [`register_boxes_in_maps`] sees the maps;
+    /// [`register_boxes`] ranks by score.
     ///
     /// Chosen, with [`Self::yaw_and_position`], on 200 held-out synthetic pairs (`sgreg synth
     /// --seed 777001`, a seed training never draws) and the ScanNet training scenes, with three
@@ -389,6 +395,10 @@ fn best_raw(
     let total_weight: f32 = matches.iter().map(|m| m.weight).sum();
     let consider = |mut hypothesis: Hypothesis,
                     best_raw: &mut heapless::Vec<Hypothesis, MAX_REFINED>| {
+        // Huge (finite) centers can overflow the translation to ∞, whose score is a finite 0.
+        if !hypothesis.translation.iter().all(|v| v.is_finite()) {
+            return;
+        }
         // Only a score above the last one kept can enter.
         let full = prune && best_raw.len() == keep;
         let floor = if full { best_raw.last() } else { None }
@@ -431,9 +441,9 @@ fn best_raw(
         }
     }
     if config.yaw_and_position {
-        for (i, elongated) in matches.iter().enumerate() {
+        for (i, elongated) in paired.iter().enumerate() {
             let Some((cos, sin)) = elongated.yaw_axis else { continue };
-            let tight = || matches.iter().enumerate().filter(|&(j, m)| j != i && m.weight >= 1.0);
+            let tight = || paired.iter().enumerate().filter(|&(j, m)| j != i && m.weight >= 1.0);
             for (cos, sin) in [(cos, sin), (-cos, -sin)] {
                 for (_, placed) in tight() {
                     if explained(elongated, placed, &best_raw) {

@@ -233,3 +233,13 @@ fn label_support_prefers_the_pose_that_lays_unmatched_boxes_on_their_like() {
     let pose = register_boxes_in_maps(&matches, src_tables, reference, &without).unwrap();
     assert!(near(&pose, wrong_yaw, wrong_t), "{pose:?}");
 }
+
+#[test]
+fn huge_finite_centers_give_no_pose_rather_than_an_infinite_one() {
+    // Aligning these centers under a 45° yaw overflows the translation to ∞.
+    let config = BoxPoseConfig::default();
+    let src = boxed([3e38, -3e38, 0.0], [3.0, 0.2, 1.0], 0.0);
+    let reference = boxed([3e38, -3e38, 0.0], [3.0, 0.2, 1.0], 0.785);
+    let matches = [BoxMatch::new(&src, &reference, &config).expect("finite boxes")];
+    assert_eq!(register_boxes(&matches, &config), None);
+}
