@@ -3,8 +3,7 @@
 use super::prepared::{Encoder, PoseBuffers, PreparedGraph};
 use super::{CoarseConfig, CoarseError, CoarseResult};
 use crate::encode::{Feature, NEIGHBOUR_CACHE, feature_scores};
-use crate::graph::Node;
-use crate::graph::{Edges, LabelClasses, SceneGraph, Triplets};
+use crate::graph::{Edges, LabelClasses, Node, SceneGraph, Triplets};
 use crate::matching::{Descriptors, Match, match_nodes};
 use crate::pose::{
     BoxMatch, BoxPoseConfig, GncResult, LabelledBox, OrientedBox, box_inliers,
@@ -142,9 +141,7 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
             return Ok(CoarseResult { matches, inliers, pose });
         }
         let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
-        let node = |nodes: &[crate::graph::Node], i: usize| {
-            nodes.get(i).map(|n| (n.center, n.footprint()))
-        };
+        let node = |nodes: &[Node], i: usize| nodes.get(i).map(|n| (n.center, n.footprint()));
         self.buffers.solve_owned(matches, |i| node(src, i), |j| node(reference, j), config)
     }
 
@@ -153,9 +150,8 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
     /// hypothesis). The host skips its center clique then.
     pub fn solves_on_boxes(&self, matches: &[Match], config: &CoarseConfig) -> bool {
         let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
-        let has_yaw = |nodes: &[crate::graph::Node], i: u16| {
-            nodes.get(usize::from(i)).is_some_and(|n| n.yaw.is_some())
-        };
+        let has_yaw =
+            |nodes: &[Node], i: u16| nodes.get(usize::from(i)).is_some_and(|n| n.yaw.is_some());
         config.box_pose.is_some()
             && matches.iter().all(|m| has_yaw(src, m.src) && has_yaw(reference, m.reference))
     }
@@ -168,9 +164,6 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
         rule: &BoxPoseConfig,
     ) -> Option<(GncResult, heapless::Vec<bool, M>)> {
         let [src, reference] = self.sides.each_ref().map(|side| side.graph().nodes());
-        let oriented = |node: &crate::graph::Node| {
-            Some(OrientedBox { center: node.center, extent: node.extent, yaw: node.yaw? })
-        };
         self.boxes.clear();
         for m in matches {
             let a = oriented(src.get(usize::from(m.src))?)?;
@@ -201,10 +194,14 @@ impl<const N: usize, const M: usize, const C: usize> CoarseWorkspace<N, M, C> {
     }
 }
 
+/// The node's box as the box pose sees it; `None` without a box yaw.
+fn oriented(node: &Node) -> Option<OrientedBox> {
+    Some(OrientedBox { center: node.center, extent: node.extent, yaw: node.yaw? })
+}
+
 /// The nodes with a box yaw as labelled boxes, for the box pose's label support.
 fn labelled(nodes: &[Node]) -> impl Iterator<Item = LabelledBox> + Clone + '_ {
-    nodes.iter().filter_map(|node| {
-        let oriented = OrientedBox { center: node.center, extent: node.extent, yaw: node.yaw? };
-        Some(LabelledBox { label: node.label, oriented })
-    })
+    nodes
+        .iter()
+        .filter_map(|node| Some(LabelledBox { label: node.label, oriented: oriented(node)? }))
 }

@@ -12,14 +12,15 @@
 //! (its yaw and the yaw + π, translation from its centers), each pair of matches one (yaw and
 //! translation from the two center pairs), and each elongated match with each tight one two
 //! (the first's yaw, the second's centers); a pair of matches the best hypothesis so far
-//! already explains is skipped (a heuristic: it would mostly propose that hypothesis again). Every hypothesis is scored by the weighted truncated quadratic
-//! `Σ w · max(0, 1 − r²)` over all matches (`r` in units of the bounds; `w` = 1 for a match
-//! whose horizontal bounds are tight, less for one that places its object only to a metre); the
-//! best few are refined by weighted least squares on their inliers, and the refined one with
-//! the best score plus label support (how well it lays every box of one map, matched or not,
-//! on a box of the same label in the other; only when the maps are given) wins. Both
-//! additions can be switched off ([`BoxPoseConfig`]). Rotations are held as (cos, sin), so the
-//! search needs no trigonometry per hypothesis.
+//! already explains is skipped (a heuristic: it would mostly propose that hypothesis again).
+//! Every hypothesis is scored by the weighted truncated quadratic `Σ w · max(0, 1 − r²)` over
+//! all matches (`r` in units of the bounds; `w` = 1 for a match whose horizontal bounds are
+//! tight, less for one that places its object only to a metre); the best few are refined by
+//! weighted least squares on their inliers, and the refined one with the best score plus label
+//! support (how well it lays every box of one map, matched or not, on a box of the same label
+//! in the other; only when the maps are given) wins. Both additions can be switched off
+//! ([`BoxPoseConfig`]). Rotations are held as (cos, sin), so the search needs no trigonometry
+//! per hypothesis.
 //! Deterministic: fixed order, ties to the earlier hypothesis, no heap.
 
 use nalgebra::{Point3, Vector3};
