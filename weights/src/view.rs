@@ -238,6 +238,40 @@ impl<'a> Linear<'a> {
         self.body.get(8 + 16 * self.outputs + c).map_or(0, |&b| b as i8)
     }
 
+    /// Every channel's weight scale ([`Self::weight_scale`]) as little-endian f32 bytes: for
+    /// loops over all channels, which then read them without a bounds check each.
+    #[inline]
+    pub fn weight_scales(&self) -> &'a [[u8; 4]] {
+        self.channel_words(1)
+    }
+
+    /// Every channel's bias ([`Self::bias`]) as little-endian i32 bytes.
+    #[inline]
+    pub fn biases(&self) -> &'a [[u8; 4]] {
+        self.channel_words(2)
+    }
+
+    /// Every channel's multiplier ([`Self::multiplier`]) as little-endian i32 bytes.
+    #[inline]
+    pub fn multipliers(&self) -> &'a [[u8; 4]] {
+        self.channel_words(3)
+    }
+
+    /// Every channel's shift ([`Self::shift`]) as an i8 byte.
+    #[inline]
+    pub fn shifts(&self) -> &'a [u8] {
+        let start = 8 + 16 * self.outputs;
+        self.body.get(start..start + self.outputs).unwrap_or(&[])
+    }
+
+    /// Block `block` of the per-channel words (0: out scales, 1: weight scales, 2: biases,
+    /// 3: multipliers), one 4-byte word per channel.
+    fn channel_words(&self, block: usize) -> &'a [[u8; 4]] {
+        let start = 8 + 4 * block * self.outputs;
+        let words = self.body.get(start..start + 4 * self.outputs).unwrap_or(&[]);
+        words.as_chunks::<4>().0
+    }
+
     /// The weights of channel `c` (i8 stored as bytes; empty when `c` is out of range).
     #[inline]
     pub fn row(&self, c: usize) -> &'a [u8] {

@@ -4,7 +4,7 @@ use sgreg_weights::{GeometryBlock, LayerId, Linear, Model};
 
 use super::geometry::{Term, term};
 use super::quant::{
-    MATVEC_INPUTS, dot, matvec_64, pack_inputs, requantize_i8, round_i8, round_i16,
+    MATVEC_INPUTS, Requantizer, dot, matvec_64, pack_inputs, round_i8, round_i16,
     rounding_divide_by_pot,
 };
 use super::sinusoid::{PER_SCALAR, TRIPLET_EMBEDDING};
@@ -317,20 +317,55 @@ impl<const N: usize, const K: usize, const C: usize> EncoderState<N, K, C> {
     }
 }
 
-/// Requantized outputs of `layer` over integer `inputs` plus its bias, into `out`.
-fn linear_i8<const I: usize, const O: usize>(
-    layer: &Linear<'_>,
-    inputs: &[i32; I],
-    out: &mut [i8; O],
-    relu: bool,
-) {
-    // Fixed widths let the compiler unroll these small layers. A parsed model has every row
-    // (its shapes are checked against its dimensions, and those by `check_dims`).
-    let (rows, _) = layer.weights().as_chunks::<I>();
-    for (c, (o, row)) in out.iter_mut().zip(rows).enumerate() {
-        let sum = dot(row, inputs.iter().copied());
-        let v = requantize_i8(layer.bias(c).wrapping_add(sum), layer.multiplier(c), layer.shift(c));
-        *o = if relu { v.max(0) } else { v };
+/// A small int8 layer of the box path, its rows and per-channel constants as slices of the
+/// weights (read through them in one pass; reading each constant by channel index, with its
+/// bounds check, cost as much as the multiply-adds).
+struct SmallLayer<'a, const I: usize> {
+    rows: &'a [[u8; I]],
+    biases: &'a [[u8; 4]],
+    multipliers: &'a [[u8; 4]],
+    shifts: &'a [u8],
+}
+
+impl<'a, const I: usize> SmallLayer<'a, I> {
+    fn new(layer: &Linear<'a>) -> Self {
+        Self {
+            // A parsed model has every row (its shapes are checked against its dimensions, and
+            // those by `check_dims`); missing rows would leave their outputs at 0.
+            rows: layer.weights().as_chunks::<I>().0,
+            biases: layer.biases(),
+            multipliers: layer.multipliers(),
+            shifts: layer.shifts(),
+        }
+    }
+
+    /// Requantized outputs over integer `inputs` plus the bias, into `out`.
+    fn apply<const O: usize>(&self, inputs: &[i32; I], out: &mut [i8; O], relu: bool) {
+        let constants = self.biases.iter().zip(self.multipliers).zip(self.shifts);
+        for ((o, row), ((bias, multiplier), &shift)) in out.iter_mut().zip(self.rows).zip(constants)
+        {
+            let requantizer = Requantizer::new(i32::from_le_bytes(*multiplier), shift as i8);
+            let sum = dot(row, inputs.iter().copied());
+            let v = requantizer.apply_i8(i32::from_le_bytes(*bias).wrapping_add(sum));
+            *o = if relu { v.max(0) } else { v };
+        }
+    }
+}
+
+/// The box path: extent → `BOX1` (ReLU) → `BOX2` → `X0BX`.
+struct BoxPath<'a> {
+    box_1: SmallLayer<'a, 3>,
+    box_2: SmallLayer<'a, BOX_HIDDEN>,
+    x0_box: SmallLayer<'a, BOX_DIM>,
+}
+
+impl<'a> BoxPath<'a> {
+    fn new(model: &Model<'a>) -> Self {
+        Self {
+            box_1: SmallLayer::new(model.layer(LayerId::Box1)),
+            box_2: SmallLayer::new(model.layer(LayerId::Box2)),
+            x0_box: SmallLayer::new(model.layer(LayerId::X0Box)),
+        }
     }
 }
 
@@ -379,19 +414,21 @@ pub fn encode_with_rows<const N: usize, const K: usize, const C: usize>(
         return Err(EncodeError::TripletBuffer { rows: rows.len(), needed: K });
     };
     let nodes = graph.nodes();
+    let box_path = BoxPath::new(model);
     for (node, x0) in nodes.iter().zip(scratch.x0.iter_mut()) {
-        initial_feature(node, model, x0)?;
+        initial_feature(node, model, &box_path, x0)?;
     }
     scratch.neighbours.clear();
     // Real value of one unit of each triplet accumulator channel (the three blocks share it).
     let tri_j = model.layer(LayerId::TriJ);
     let units: [f32; 3 * QKV] =
         core::array::from_fn(|c| model.dims.x0_scale * tri_j.weight_scale(c));
+    let projection = Projection::new(model);
     for i in 0..nodes.len() {
         let message = attend(i, graph, triplets, model, &units, scratch, qkv)?;
         let Some(x0) = scratch.x0.get(i) else { break };
         // `features` holds at most N and the graph at most N nodes.
-        let _ = features.push(project(x0, &message, model));
+        let _ = features.push(projection.apply(x0, &message));
     }
     Ok(())
 }
@@ -400,6 +437,7 @@ pub fn encode_with_rows<const N: usize, const K: usize, const C: usize>(
 fn initial_feature(
     node: &crate::graph::Node,
     model: &Model<'_>,
+    box_path: &BoxPath<'_>,
     x0: &mut [i8; X0],
 ) -> Result<(), EncodeError> {
     let row = model
@@ -410,11 +448,11 @@ fn initial_feature(
     let extent: [i32; 3] =
         core::array::from_fn(|d| i32::from(round_i16(node.extent[d] / extent_unit)));
     let mut hidden = [0i8; BOX_HIDDEN];
-    linear_i8(model.layer(LayerId::Box1), &extent, &mut hidden, true);
+    box_path.box_1.apply(&extent, &mut hidden, true);
     let mut box_feature = [0i8; BOX_DIM];
-    linear_i8(model.layer(LayerId::Box2), &hidden.map(i32::from), &mut box_feature, false);
+    box_path.box_2.apply(&hidden.map(i32::from), &mut box_feature, false);
     let mut box_part = [0i8; X0];
-    linear_i8(model.layer(LayerId::X0Box), &box_feature.map(i32::from), &mut box_part, false);
+    box_path.x0_box.apply(&box_feature.map(i32::from), &mut box_part, false);
     for ((x, &label_part), box_part) in x0.iter_mut().zip(row).zip(box_part) {
         *x = (i16::from(label_part as i8) + i16::from(box_part)).clamp(-128, 127) as i8;
     }
@@ -564,22 +602,52 @@ fn dot_i8_i8(a: &[i8], b: &[i8]) -> i32 {
     acc
 }
 
-/// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale.
-fn project(x0: &[i8; X0], message: &[i16; QKV], model: &Model<'_>) -> Feature {
-    let (prj_0, prj_m) = (model.layer(LayerId::Prj0), model.layer(LayerId::PrjM));
-    let shift_m = u32::from(model.dims.shift_m);
-    let (mut from_x0, mut from_m) = ([0i32; FEATURE], [0i32; FEATURE]);
-    matvec_64(prj_0.weights(), &pack_inputs(x0), &mut from_x0);
-    matvec_64(prj_m.weights(), &pack_inputs(message), &mut from_m);
-    let mut real = [0.0f32; FEATURE];
-    for (c, r) in real.iter_mut().enumerate() {
-        let from_m = rounding_divide_by_pot(from_m[c], shift_m);
-        let acc = prj_0.bias(c).wrapping_add(from_x0[c]).wrapping_add(from_m);
-        *r = acc as f32 * (model.dims.x0_scale * prj_0.weight_scale(c));
+/// The projection's layers and per-channel constants, looked up once per encoding.
+struct Projection<'a> {
+    prj_0: Linear<'a>,
+    prj_m: Linear<'a>,
+    shift_m: u32,
+    x0_scale: f32,
+}
+
+impl<'a> Projection<'a> {
+    fn new(model: &Model<'a>) -> Self {
+        Self {
+            prj_0: *model.layer(LayerId::Prj0),
+            prj_m: *model.layer(LayerId::PrjM),
+            shift_m: u32::from(model.dims.shift_m),
+            x0_scale: model.dims.x0_scale,
+        }
     }
-    let peak = real.iter().fold(0.0f32, |m, v| m.max(libm::fabsf(*v)));
-    let scale = if peak > 0.0 && peak.is_finite() { peak / 127.0 } else { 1.0 };
-    Feature { values: real.map(|r| round_i8(r / scale)), scale }
+
+    /// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale. The channel loops are plain
+    /// element-wise arrays (they vectorise); the largest |value| is taken in 8 fixed lanes,
+    /// which gives the same value as a sequential fold (max is exact).
+    fn apply(&self, x0: &[i8; X0], message: &[i16; QKV]) -> Feature {
+        let (mut from_x0, mut from_m) = ([0i32; FEATURE], [0i32; FEATURE]);
+        matvec_64(self.prj_0.weights(), &pack_inputs(x0), &mut from_x0);
+        matvec_64(self.prj_m.weights(), &pack_inputs(message), &mut from_m);
+        let mut real = [0.0f32; FEATURE];
+        // The one bias of the projection is PRJ0's; both halves share its accumulator scale.
+        let constants = self.prj_0.biases().iter().zip(self.prj_0.weight_scales());
+        for (((r, &x), &m), (bias, scale)) in
+            real.iter_mut().zip(&from_x0).zip(&from_m).zip(constants)
+        {
+            let from_m = rounding_divide_by_pot(m, self.shift_m);
+            let acc = i32::from_le_bytes(*bias).wrapping_add(x).wrapping_add(from_m);
+            *r = acc as f32 * (self.x0_scale * f32::from_le_bytes(*scale));
+        }
+        let mut lanes = [0.0f32; 8];
+        for chunk in real.as_chunks::<8>().0 {
+            for (lane, v) in lanes.iter_mut().zip(chunk) {
+                let magnitude = libm::fabsf(*v);
+                *lane = if magnitude > *lane { magnitude } else { *lane };
+            }
+        }
+        let peak = lanes.iter().fold(0.0f32, |m, &v| if v > m { v } else { m });
+        let scale = if peak > 0.0 && peak.is_finite() { peak / 127.0 } else { 1.0 };
+        Feature { values: real.map(|r| round_i8(r / scale)), scale }
+    }
 }
 
 /// `S_ij = ⟨y_i, y_j⟩ / √d` of two feature sets into `scores` (rows: `src`).

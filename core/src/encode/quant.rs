@@ -21,19 +21,45 @@ pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
     (x >> exponent) + i32::from(remainder > threshold)
 }
 
+/// One channel's requantization, `x · multiplier · 2^shift / 2³¹` rounded, with the shift
+/// split into its left and right parts once (a layer applies it to every node).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Requantizer {
+    multiplier: i32,
+    /// Left shift before the multiply, 0..=30.
+    left: u32,
+    /// Rounding right shift after it, 0..=128 (clamped to 31 where applied).
+    right: u32,
+}
+
+impl Requantizer {
+    /// The requantizer of a Q31 `multiplier` and a `shift` (positive: left).
+    #[inline]
+    pub fn new(multiplier: i32, shift: i8) -> Self {
+        let left = u32::try_from(shift.max(0)).unwrap_or(0).min(30);
+        let right = u32::try_from((-i32::from(shift)).max(0)).unwrap_or(0);
+        Self { multiplier, left, right }
+    }
+
+    /// `x` requantized.
+    #[inline]
+    pub fn apply(&self, x: i32) -> i32 {
+        let scaled = x.saturating_mul(1 << self.left);
+        let product = saturating_rounding_doubling_high_mul(scaled, self.multiplier);
+        rounding_divide_by_pot(product, self.right)
+    }
+
+    /// `x` requantized and clamped to int8.
+    #[inline]
+    pub fn apply_i8(&self, x: i32) -> i8 {
+        self.apply(x).clamp(-128, 127) as i8
+    }
+}
+
 /// `x · multiplier · 2^shift / 2³¹`, rounded (the requantization of one accumulator).
 #[inline]
 pub fn multiply_by_quantized_multiplier(x: i32, multiplier: i32, shift: i8) -> i32 {
-    let left = u32::try_from(shift.max(0)).unwrap_or(0).min(30);
-    let right = u32::try_from((-i32::from(shift)).max(0)).unwrap_or(0);
-    let scaled = x.saturating_mul(1 << left);
-    rounding_divide_by_pot(saturating_rounding_doubling_high_mul(scaled, multiplier), right)
-}
-
-/// An accumulator requantized and clamped to int8.
-#[inline]
-pub fn requantize_i8(acc: i32, multiplier: i32, shift: i8) -> i8 {
-    multiply_by_quantized_multiplier(acc, multiplier, shift).clamp(-128, 127) as i8
+    Requantizer::new(multiplier, shift).apply(x)
 }
 
 /// `Σ w_i · x_i` over int8 weights (stored as bytes) and integer inputs.
@@ -116,13 +142,32 @@ pub fn matvec_64(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     }
 }
 
-/// [`matvec_64`] one row at a time with [`dot_lanes`].
+/// `Σ w_i · x_i` over one full row of 64: eight i32 lanes, each adding the products of one
+/// adjacent (even, odd) pair per step — the exact shape of `pmaddwd`, which LLVM then emits
+/// (with a dynamic length it multiplied in i32 with `pmulld`, about twice the instructions).
+#[inline(always)]
+fn dot_row_64(row: &[u8; MATVEC_INPUTS], inputs: &[i16; MATVEC_INPUTS]) -> i32 {
+    const LANES: usize = 8;
+    let mut lanes = [0i32; LANES];
+    let (w_chunks, _) = row.as_chunks::<{ 2 * LANES }>();
+    let (x_chunks, _) = inputs.as_chunks::<{ 2 * LANES }>();
+    for (w, x) in w_chunks.iter().zip(x_chunks) {
+        for k in 0..LANES {
+            let even = i32::from(w[2 * k] as i8) * i32::from(x[2 * k]);
+            let odd = i32::from(w[2 * k + 1] as i8) * i32::from(x[2 * k + 1]);
+            lanes[k] = lanes[k].wrapping_add(even.wrapping_add(odd));
+        }
+    }
+    lanes.iter().fold(0i32, |s, &v| s.wrapping_add(v))
+}
+
+/// [`matvec_64`] one row at a time with [`dot_row_64`].
 pub fn matvec_64_rows(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     let inputs: [i16; MATVEC_INPUTS] =
         core::array::from_fn(|i| (x[i / 2] >> (16 * (i % 2))) as u16 as i16);
+    let (rows, _) = weights.as_chunks::<MATVEC_INPUTS>();
     for (c, o) in out.iter_mut().enumerate() {
-        let row = weights.get(c * MATVEC_INPUTS..(c + 1) * MATVEC_INPUTS).unwrap_or(&[]);
-        *o = dot_lanes(row, &inputs);
+        *o = rows.get(c).map_or(0, |row| dot_row_64(row, &inputs));
     }
 }
 
