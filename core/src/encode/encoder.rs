@@ -3,6 +3,7 @@
 use sgreg_weights::{GeometryBlock, LayerId, Linear, Model};
 
 use super::geometry::{Term, term};
+use super::logits::logits_of;
 use super::quant::{
     MATVEC_INPUTS, Requantizer, dot, matvec_64, pack_inputs, round_i8, round_i16,
     rounding_divide_by_pot,
@@ -539,9 +540,7 @@ fn attend<const N: usize, const K: usize, const C: usize>(
     let qkv = qkv.get(..count).unwrap_or(&[]);
     for query in qkv {
         let mut logits = [0.0f32; K];
-        for (l, key) in logits.iter_mut().zip(qkv) {
-            *l = dot_f32_bits(&query[..QKV], &key[QKV..2 * QKV]) * inv_sqrt_d;
-        }
+        logits_of(query, qkv, inv_sqrt_d, &mut logits);
         let logits = &mut logits[..count];
         let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         // The exponentials first (a loop that vectorises), then their sum in order: the same
@@ -570,26 +569,6 @@ fn attend<const N: usize, const K: usize, const C: usize>(
         *m = round_i16(sum * inv_count / m_unit);
     }
     Ok(message)
-}
-
-/// `Σ a_i · b_i` of two f32 vectors (as bits) in 8 fixed partial sums (vectorises, same bits
-/// on every platform: the summation order does not depend on the target).
-#[inline]
-fn dot_f32_bits(a: &[i32], b: &[i32]) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    let (a_chunks, a_rest) = a.as_chunks::<8>();
-    let (b_chunks, b_rest) = b.as_chunks::<8>();
-    for (x, y) in a_chunks.iter().zip(b_chunks) {
-        for k in 0..8 {
-            lanes[k] += f32::from_bits(x[k] as u32) * f32::from_bits(y[k] as u32);
-        }
-    }
-    let mut sum = ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3]))
-        + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]));
-    for (x, y) in a_rest.iter().zip(b_rest) {
-        sum += f32::from_bits(*x as u32) * f32::from_bits(*y as u32);
-    }
-    sum
 }
 
 /// `Σ a_i · b_i` over two int8 vectors.

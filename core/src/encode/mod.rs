@@ -18,6 +18,7 @@
 
 mod encoder;
 pub mod geometry;
+mod logits;
 pub mod quant;
 pub mod sinusoid;
 
