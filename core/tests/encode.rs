@@ -80,7 +80,8 @@ fn encoding_is_deterministic() {
 }
 
 /// The neighbour terms are cached in fewer entries than this graph has node-side pairs (48), so
-/// they are evicted and recomputed; how often must never change a bit of the features.
+/// they are evicted and recomputed; how often must never change a bit of the features. Nor
+/// must a cache with an entry for every pair (the host's), which indexes instead of searching.
 #[test]
 fn the_neighbour_cache_never_changes_the_features() {
     let m = model();
@@ -95,6 +96,8 @@ fn the_neighbour_cache_never_changes_the_features() {
         let limited = encode(&graph, &triplets, &m, &mut scratch).expect("encodes");
         assert_eq!(limited, full, "{entries} cache entries");
     }
+    let mut roomy = Box::new(EncoderScratch::<32, 20, 64>::new());
+    assert_eq!(encode(&graph, &triplets, &m, &mut roomy).expect("encodes"), full);
 }
 
 #[test]

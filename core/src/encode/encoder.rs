@@ -181,12 +181,22 @@ impl<const C: usize> NeighbourCache<C> {
         // Node indices fit u32 by far (graphs hold at most u16::MAX + 1 nodes).
         let key = (2 * node as u32 + u32::from(side == Side::Second)).wrapping_add(1);
         let filled = self.filled.min(entries);
-        let hit = self.keys.get(..filled).and_then(|keys| keys.iter().position(|&k| k == key));
+        // With room for every (node, side) of the graph (the host's cache), each has its own
+        // entry, `2 · node + side`: no search, and nothing is ever replaced.
+        let own_entry = (entries >= 2 * triplets.node_count())
+            .then(|| 2 * node + usize::from(side == Side::Second));
+        let hit = match own_entry {
+            Some(entry) => self.keys.get(entry).is_some_and(|&k| k == key).then_some(entry),
+            None => self.keys.get(..filled).and_then(|keys| keys.iter().position(|&k| k == key)),
+        };
         let entry = match hit {
             Some(entry) => entry,
             None => {
-                // An empty entry if there is one, else the first whose next use is furthest.
-                let entry = if filled < entries {
+                // Its own entry, or an empty entry if there is one, else the first whose next
+                // use is furthest.
+                let entry = if let Some(entry) = own_entry.filter(|&e| e < entries) {
+                    entry
+                } else if filled < entries {
                     self.filled = filled + 1;
                     filled
                 } else {
@@ -206,8 +216,8 @@ impl<const C: usize> NeighbourCache<C> {
                 let terms = &mut self.terms[entry];
                 matvec_64(layer.weights(), &pack_inputs(x0), terms);
                 if side == Side::First {
-                    for (c, t) in terms.iter_mut().enumerate() {
-                        *t = t.wrapping_add(layer.bias(c));
+                    for (t, bias) in terms.iter_mut().zip(layer.biases()) {
+                        *t = t.wrapping_add(i32::from_le_bytes(*bias));
                     }
                 }
                 entry
