@@ -73,9 +73,10 @@ const DOT_LANES: usize = 16;
 
 /// `Σ w_i · x_i` over int8 weights (stored as bytes) and inputs that fit in i16.
 ///
-/// Sixteen independent lanes widened to i16 before the multiply: the shape of SIMD
-/// multiply-add (`pmaddwd` on x86-64, `SMLAD` on Cortex-M4), which the compiler's SLP
-/// vectoriser finds; a plain reduction loop stays scalar on baseline x86-64.
+/// Sixteen independent lanes widened to i16 before the multiply, which the compiler's SLP
+/// vectoriser finds (a plain reduction loop stays scalar on baseline x86-64); for the
+/// 16-value blocks of the geometric term. Over a length known only at run time LLVM
+/// multiplies in i32 (`pmulld`): the 64-input rows use [`dot_row_64`].
 #[inline]
 fn dot_lanes<T: Copy + Into<i16>>(weights: &[u8], inputs: &[T]) -> i32 {
     let mut lanes = [0i32; DOT_LANES];
@@ -130,9 +131,9 @@ fn mac_pair(acc: i32, w0: u8, w1: u8, pair: u32) -> i32 {
 ///
 /// The sums are exact wrapping integers, so every kernel gives the same bits; each target
 /// gets the faster one: [`matvec_64_paired`] on Arm, where it takes about 2.3 instructions per
-/// multiply-add on a Cortex-M4 against about 5.5 for [`matvec_64_rows`] (measured in QEMU),
-/// and [`matvec_64_rows`] elsewhere, whose 16-lane dot products vectorise on x86-64 (the paired
-/// kernel is 1.5× slower there).
+/// multiply-add on a Cortex-M4 against about 5.5 for a row-by-row kernel (measured in QEMU),
+/// and [`matvec_64_rows`] elsewhere, whose rows of (even, odd) pairs become `pmaddwd` on
+/// x86-64: about 30 instructions per 64-input row (the paired kernel is 1.5× slower there).
 #[inline]
 pub fn matvec_64(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     if cfg!(target_arch = "arm") {

@@ -110,9 +110,11 @@ impl<const N: usize, const K: usize> Triplets<N, K> {
                 for &(k, d_ik) in neighbours.iter().filter(|&&(k, _)| k > j) {
                     let (id_j, id_k) = (nodes[j].id, nodes[k].id);
                     let key = (d_ij + d_ik, id_j.min(id_k), id_j.max(id_k), j, k);
+                    // `(a.0, a.1, a.2) > (key.0, key.1, key.2)` as `partial_cmp` orders
+                    // tuples (false when a cost is NaN), written out: the generic tuple
+                    // comparison was a third of this loop.
                     let worse = |a: &(f32, u16, u16, usize, usize)| {
-                        (a.0, a.1, a.2).partial_cmp(&(key.0, key.1, key.2))
-                            == Some(core::cmp::Ordering::Greater)
+                        a.0 > key.0 || (a.0 == key.0 && (a.1, a.2) > (key.1, key.2))
                     };
                     // Full and not better than the worst kept: nothing to do (the common case
                     // at high-degree anchors such as floors).
