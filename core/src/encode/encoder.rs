@@ -108,8 +108,8 @@ pub const NEIGHBOUR_CACHE: usize = 12;
 pub type TripletRow = [i32; 3 * QKV];
 
 /// Buffers of one encoding of a graph of up to `N` nodes with up to `K` triplets per node and
-/// a neighbour-term cache of `C` entries (64 B per node plus ≈ 0.9 KB per triplet slot and
-/// 0.8 KB per cache entry; put it in a `static` on firmware).
+/// a neighbour-term cache of `C ≥ 1` entries (0 does not build): 64 B per node plus ≈ 0.9 KB
+/// per triplet slot and 0.8 KB per cache entry; put it in a `static` on firmware.
 #[derive(Debug, Clone)]
 pub struct EncoderScratch<const N: usize, const K: usize, const C: usize = NEIGHBOUR_CACHE> {
     state: EncoderState<N, K, C>,
@@ -146,7 +146,8 @@ struct NeighbourCache<const C: usize> {
     /// `2 · node + side + 1` of each entry, 0 when empty (one integer compare per entry).
     keys: [u32; C],
     /// Entries filled since [`Self::clear`]: they fill in order and are only ever replaced,
-    /// so the empty ones are those from `filled` on.
+    /// so the empty ones are those from `filled` on (unused, 0, while every (node, side) has
+    /// its own entry).
     filled: usize,
     /// The next anchor after the entry's last fetch that needs it (`usize::MAX − 1`: none).
     next: [usize; C],
@@ -155,6 +156,8 @@ struct NeighbourCache<const C: usize> {
 
 impl<const C: usize> NeighbourCache<C> {
     const fn new() -> Self {
+        // Every fetch needs an entry: a cache of none is a build error, not a panic.
+        const { assert!(C > 0, "the neighbour-term cache needs at least one entry") };
         Self { limit: 0, keys: [0; C], filled: 0, next: [0; C], terms: [[0; 3 * QKV]; C] }
     }
 
@@ -163,9 +166,10 @@ impl<const C: usize> NeighbourCache<C> {
         self.filled = 0;
     }
 
-    /// The terms of `node` on `side`, computed from its x⁰ when not cached. A miss replaces
-    /// the entry whose next use is furthest ahead (Belady's rule: the anchors to come are
-    /// known), the first such entry on ties: deterministic. Each fetch records the entry's
+    /// The terms of `node` on `side`, computed from its x⁰ when not cached. With at least
+    /// two entries per node of the graph, each (node, side) has its own entry and nothing is
+    /// replaced. Otherwise a miss replaces the entry whose next use is furthest ahead (Belady's
+    /// rule: the anchors to come are known), the first such entry on ties: deterministic. Each fetch records the entry's
     /// next use, so a miss compares stored numbers instead of rescanning the triplets (an
     /// entry not yet fetched by the current anchor but needed by it has next use = anchor).
     fn get<const N: usize, const K: usize>(
