@@ -211,31 +211,31 @@ impl<'a> Linear<'a> {
     /// Real value of one output unit of channel `c`.
     #[inline]
     pub fn out_scale(&self, c: usize) -> f32 {
-        le::f32_at(self.body, 8 + 4 * c)
+        le::f32_at(self.body, self.word_at(0, c))
     }
 
     /// Real value of one weight unit of channel `c`.
     #[inline]
     pub fn weight_scale(&self, c: usize) -> f32 {
-        le::f32_at(self.body, 8 + 4 * (self.outputs + c))
+        le::f32_at(self.body, self.word_at(1, c))
     }
 
     /// Bias of channel `c` at scale `in_scale · weight_scale[c]`.
     #[inline]
     pub fn bias(&self, c: usize) -> i32 {
-        le::i32_at(self.body, 8 + 4 * (2 * self.outputs + c))
+        le::i32_at(self.body, self.word_at(2, c))
     }
 
     /// Q31 requantization multiplier of channel `c`.
     #[inline]
     pub fn multiplier(&self, c: usize) -> i32 {
-        le::i32_at(self.body, 8 + 4 * (3 * self.outputs + c))
+        le::i32_at(self.body, self.word_at(3, c))
     }
 
     /// Requantization shift of channel `c` (positive: left).
     #[inline]
     pub fn shift(&self, c: usize) -> i8 {
-        self.body.get(8 + 16 * self.outputs + c).map_or(0, |&b| b as i8)
+        self.body.get(self.word_at(4, c)).map_or(0, |&b| b as i8)
     }
 
     /// Every channel's weight scale ([`Self::weight_scale`]) as little-endian f32 bytes: for
@@ -260,14 +260,20 @@ impl<'a> Linear<'a> {
     /// Every channel's shift ([`Self::shift`]) as an i8 byte.
     #[inline]
     pub fn shifts(&self) -> &'a [u8] {
-        let start = 8 + 16 * self.outputs;
+        let start = self.word_at(4, 0);
         self.body.get(start..start + self.outputs).unwrap_or(&[])
     }
 
-    /// Block `block` of the per-channel words (0: out scales, 1: weight scales, 2: biases,
-    /// 3: multipliers), one 4-byte word per channel.
+    /// Byte offset of channel `c`'s entry in per-channel block `block`: 0 out scales, 1 weight
+    /// scales, 2 biases, 3 multipliers (4-byte words), 4 the shifts (bytes), after the 8-byte
+    /// header. The one place that knows the layout of a layer's channel data.
+    fn word_at(&self, block: usize, c: usize) -> usize {
+        if block < 4 { 8 + 4 * (block * self.outputs + c) } else { 8 + 16 * self.outputs + c }
+    }
+
+    /// Block `block` (0..4) of the per-channel words, one 4-byte word per channel.
     fn channel_words(&self, block: usize) -> &'a [[u8; 4]] {
-        let start = 8 + 4 * block * self.outputs;
+        let start = self.word_at(block, 0);
         let words = self.body.get(start..start + 4 * self.outputs).unwrap_or(&[]);
         words.as_chunks::<4>().0
     }

@@ -5,7 +5,7 @@ use sgreg_weights::{GeometryBlock, LayerId, Linear, Model};
 use super::geometry::{Term, term};
 use super::logits::logits_of;
 use super::quant::{
-    MATVEC_INPUTS, Requantizer, dot, matvec_64, pack_inputs, round_i8, round_i16,
+    MATVEC_INPUTS, dot, matvec_64, pack_inputs, requantize_i8, round_i8, round_i16,
     rounding_divide_by_pot,
 };
 use super::sinusoid::{PER_SCALAR, TRIPLET_EMBEDDING};
@@ -168,10 +168,11 @@ impl<const C: usize> NeighbourCache<C> {
 
     /// The terms of `node` on `side`, computed from its x⁰ when not cached. With at least
     /// two entries per node of the graph, each (node, side) has its own entry and nothing is
-    /// replaced. Otherwise a miss replaces the entry whose next use is furthest ahead (Belady's
-    /// rule: the anchors to come are known), the first such entry on ties: deterministic. Each fetch records the entry's
-    /// next use, so a miss compares stored numbers instead of rescanning the triplets (an
-    /// entry not yet fetched by the current anchor but needed by it has next use = anchor).
+    /// replaced. Otherwise a miss replaces the entry whose next use is furthest ahead
+    /// (Belady's rule: the anchors to come are known), the first such entry on ties:
+    /// deterministic. Each fetch records the entry's next use, so a miss compares stored
+    /// numbers instead of rescanning the triplets (an entry not yet fetched by the current
+    /// anchor but needed by it has next use = anchor).
     fn get<const N: usize, const K: usize>(
         &mut self,
         node: usize,
@@ -359,9 +360,8 @@ impl<'a, const I: usize> SmallLayer<'a, I> {
         let constants = self.biases.iter().zip(self.multipliers).zip(self.shifts);
         for ((o, row), ((bias, multiplier), &shift)) in out.iter_mut().zip(self.rows).zip(constants)
         {
-            let requantizer = Requantizer::new(i32::from_le_bytes(*multiplier), shift as i8);
-            let sum = dot(row, inputs.iter().copied());
-            let v = requantizer.apply_i8(i32::from_le_bytes(*bias).wrapping_add(sum));
+            let acc = i32::from_le_bytes(*bias).wrapping_add(dot(row, inputs.iter().copied()));
+            let v = requantize_i8(acc, i32::from_le_bytes(*multiplier), shift as i8);
             *o = if relu { v.max(0) } else { v };
         }
     }
@@ -613,9 +613,7 @@ impl<'a> Projection<'a> {
         }
     }
 
-    /// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale. The channel loops are plain
-    /// element-wise arrays (they vectorise); the largest |value| is taken in 8 fixed lanes,
-    /// which gives the same value as a sequential fold (max is exact).
+    /// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale.
     fn apply(&self, x0: &[i8; X0], message: &[i16; QKV]) -> Feature {
         let (mut from_x0, mut from_m) = ([0i32; FEATURE], [0i32; FEATURE]);
         matvec_64(self.prj_0.weights(), &pack_inputs(x0), &mut from_x0);
@@ -630,14 +628,7 @@ impl<'a> Projection<'a> {
             let acc = i32::from_le_bytes(*bias).wrapping_add(x).wrapping_add(from_m);
             *r = acc as f32 * (self.x0_scale * f32::from_le_bytes(*scale));
         }
-        let mut lanes = [0.0f32; 8];
-        for chunk in real.as_chunks::<8>().0 {
-            for (lane, v) in lanes.iter_mut().zip(chunk) {
-                let magnitude = libm::fabsf(*v);
-                *lane = if magnitude > *lane { magnitude } else { *lane };
-            }
-        }
-        let peak = lanes.iter().fold(0.0f32, |m, &v| if v > m { v } else { m });
+        let peak = real.iter().fold(0.0f32, |m, v| m.max(libm::fabsf(*v)));
         let scale = if peak > 0.0 && peak.is_finite() { peak / 127.0 } else { 1.0 };
         Feature { values: real.map(|r| round_i8(r / scale)), scale }
     }

@@ -21,45 +21,19 @@ pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
     (x >> exponent) + i32::from(remainder > threshold)
 }
 
-/// One channel's requantization, `x · multiplier · 2^shift / 2³¹` rounded, with the shift
-/// split into its left and right parts once (a layer applies it to every node).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Requantizer {
-    multiplier: i32,
-    /// Left shift before the multiply, 0..=30.
-    left: u32,
-    /// Rounding right shift after it, 0..=128 (clamped to 31 where applied).
-    right: u32,
-}
-
-impl Requantizer {
-    /// The requantizer of a Q31 `multiplier` and a `shift` (positive: left).
-    #[inline]
-    pub fn new(multiplier: i32, shift: i8) -> Self {
-        let left = u32::try_from(shift.max(0)).unwrap_or(0).min(30);
-        let right = u32::try_from((-i32::from(shift)).max(0)).unwrap_or(0);
-        Self { multiplier, left, right }
-    }
-
-    /// `x` requantized.
-    #[inline]
-    pub fn apply(&self, x: i32) -> i32 {
-        let scaled = x.saturating_mul(1 << self.left);
-        let product = saturating_rounding_doubling_high_mul(scaled, self.multiplier);
-        rounding_divide_by_pot(product, self.right)
-    }
-
-    /// `x` requantized and clamped to int8.
-    #[inline]
-    pub fn apply_i8(&self, x: i32) -> i8 {
-        self.apply(x).clamp(-128, 127) as i8
-    }
-}
-
 /// `x · multiplier · 2^shift / 2³¹`, rounded (the requantization of one accumulator).
 #[inline]
 pub fn multiply_by_quantized_multiplier(x: i32, multiplier: i32, shift: i8) -> i32 {
-    Requantizer::new(multiplier, shift).apply(x)
+    let left = u32::try_from(shift.max(0)).unwrap_or(0).min(30);
+    let right = u32::try_from((-i32::from(shift)).max(0)).unwrap_or(0);
+    let scaled = x.saturating_mul(1 << left);
+    rounding_divide_by_pot(saturating_rounding_doubling_high_mul(scaled, multiplier), right)
+}
+
+/// An accumulator requantized and clamped to int8.
+#[inline]
+pub fn requantize_i8(acc: i32, multiplier: i32, shift: i8) -> i8 {
+    multiply_by_quantized_multiplier(acc, multiplier, shift).clamp(-128, 127) as i8
 }
 
 /// `Σ w_i · x_i` over int8 weights (stored as bytes) and integer inputs.
