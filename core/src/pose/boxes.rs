@@ -27,7 +27,10 @@ use nalgebra::{Point3, Vector3};
 
 use super::{Transform, yaw_rotation};
 
+mod refine;
 mod support;
+
+use refine::refine;
 
 /// Settings of the box pose. The defaults were chosen on the training scenes
 /// (scene0000–0003) of the ScanNet pairs: with the shipped encoder's matches, and
@@ -233,6 +236,7 @@ impl BoxMatch {
         self.residual2_at(&Hypothesis::of(pose), &Scales::of(config))
     }
 
+    #[inline(always)]
     fn residual2_at(&self, pose: &Hypothesis, scales: &Scales) -> f32 {
         let (c, s) = (pose.cos, pose.sin);
         let (p, q, t) = (self.src, self.reference, pose.translation);
@@ -508,130 +512,6 @@ fn score_above(
         }
     }
     total.is_finite().then_some(total)
-}
-
-/// Weighted least squares on the inliers of `pose`, again until the pose stops changing.
-fn refine(
-    matches: &[BoxMatch],
-    mut pose: Hypothesis,
-    config: &BoxPoseConfig,
-    scales: &Scales,
-) -> Hypothesis {
-    for _ in 0..config.refine_rounds {
-        let Some(mut next) = solve_inliers(matches, &pose, scales) else { break };
-        let Some(score) = score_above(matches, &next, scales, None) else { break };
-        next.score = score;
-        if (next.cos, next.sin, next.translation) == (pose.cos, pose.sin, pose.translation) {
-            break;
-        }
-        pose = next;
-    }
-    pose
-}
-
-/// The pose minimising the bounded residuals of the inliers of `around` (each axis weighed by
-/// 1 / bound², the yaw of elongated matches by 1 / sin² of the yaw bound, each taken within a
-/// quarter turn of `around`'s).
-///
-/// Linear in `(cos θ, sin θ, t_x, t_y)` with the unit-norm constraint dropped; the rotation is
-/// then normalised and the translation solved again for it; `t_z` is the weighted mean.
-fn solve_inliers(matches: &[BoxMatch], around: &Hypothesis, scales: &Scales) -> Option<Hypothesis> {
-    let mut normal = [[0.0f32; 4]; 4];
-    let mut rhs = [0.0f32; 4];
-    let (mut z_sum, mut z_weight) = (0.0f32, 0.0f32);
-    let mut inliers = 0usize;
-    for m in matches.iter().filter(|m| m.residual2_at(around, scales) < 1.0) {
-        inliers += 1;
-        let (p, q, (cu, su)) = (m.src, m.reference, m.axis);
-        // x and y of R p + t as rows over (c, s, t_x, t_y).
-        let jx = [p.x, -p.y, 1.0, 0.0];
-        let jy = [p.y, p.x, 0.0, 1.0];
-        let rows = [
-            (cu, su, cu * q.x + su * q.y, m.inverse[0]),
-            (-su, cu, -su * q.x + cu * q.y, m.inverse[1]),
-        ];
-        for (a, b, target, inverse) in rows {
-            let w = inverse * inverse;
-            let j: [f32; 4] = core::array::from_fn(|k| a * jx[k] + b * jy[k]);
-            for r in 0..4 {
-                rhs[r] += w * j[r] * target;
-                for c in 0..4 {
-                    normal[r][c] += w * j[r] * j[c];
-                }
-            }
-        }
-        if let Some((cm, sm)) = m.yaw_axis {
-            // The match's yaw or the opposite one, whichever is nearer `around`'s.
-            let sign = if around.cos * cm + around.sin * sm < 0.0 { -1.0 } else { 1.0 };
-            let w = scales.yaw_weight;
-            normal[0][0] += w;
-            normal[1][1] += w;
-            rhs[0] += w * sign * cm;
-            rhs[1] += w * sign * sm;
-        }
-        let w = m.inverse[2] * m.inverse[2];
-        z_sum += w * (q.z - p.z);
-        z_weight += w;
-    }
-    if inliers == 0 || z_weight <= 0.0 {
-        return None;
-    }
-    let x = solve4(normal, rhs)?;
-    let norm = libm::sqrtf(x[0] * x[0] + x[1] * x[1]);
-    if !(norm.is_finite() && norm > 0.0) {
-        return None;
-    }
-    let (c, s) = (x[0] / norm, x[1] / norm);
-    // The translation for that rotation.
-    let (mut n2, mut r2) = ([[0.0f32; 2]; 2], [0.0f32; 2]);
-    for m in matches.iter().filter(|m| m.residual2_at(around, scales) < 1.0) {
-        let (p, q, (cu, su)) = (m.src, m.reference, m.axis);
-        let (ex, ey) = (c * p.x - s * p.y - q.x, s * p.x + c * p.y - q.y);
-        for (a, b, inverse) in [(cu, su, m.inverse[0]), (-su, cu, m.inverse[1])] {
-            let w = inverse * inverse;
-            let target = -(a * ex + b * ey);
-            let j = [a, b];
-            for r in 0..2 {
-                r2[r] += w * j[r] * target;
-                for k in 0..2 {
-                    n2[r][k] += w * j[r] * j[k];
-                }
-            }
-        }
-    }
-    let det = n2[0][0] * n2[1][1] - n2[0][1] * n2[1][0];
-    // Also refuses a NaN determinant.
-    if det.is_nan() || det.abs() <= f32::EPSILON * (n2[0][0] * n2[1][1]).abs() {
-        return None;
-    }
-    let tx = (r2[0] * n2[1][1] - n2[0][1] * r2[1]) / det;
-    let ty = (n2[0][0] * r2[1] - n2[1][0] * r2[0]) / det;
-    let translation = Vector3::new(tx, ty, z_sum / z_weight);
-    translation.iter().all(|v| v.is_finite()).then_some(Hypothesis {
-        cos: c,
-        sin: s,
-        translation,
-        score: 0.0,
-    })
-}
-
-/// `A x = b` for the 4 × 4 normal equations (nalgebra's LU with partial pivoting); `None` when
-/// a pivot is below 10⁻⁶ of the largest entry (nearly singular: too few or collinear inliers)
-/// or the solution is not finite.
-fn solve4(a: [[f32; 4]; 4], b: [f32; 4]) -> Option<[f32; 4]> {
-    let a = nalgebra::Matrix4::from_fn(|r, c| a[r][c]);
-    let scale = a.amax();
-    if scale.is_nan() || scale <= 0.0 {
-        return None;
-    }
-    let lu = a.lu();
-    let u = lu.u();
-    // Also refuses a NaN pivot.
-    if (0..4).any(|k| u[(k, k)].is_nan() || u[(k, k)].abs() <= 1e-6 * scale) {
-        return None;
-    }
-    let x = lu.solve(&nalgebra::Vector4::from(b))?;
-    x.iter().all(|v| v.is_finite()).then(|| x.into())
 }
 
 #[cfg(test)]

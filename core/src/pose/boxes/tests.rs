@@ -99,18 +99,18 @@ fn three_tight_matches_outweigh_four_loose_ones_that_agree_on_another_pose() {
     assert!(loose > 0.0 && loose < matches(&tiny)[0].weight(), "{loose}");
 }
 
-#[test]
-fn pruning_hypotheses_by_their_score_bound_changes_no_result() {
-    // Seeded scenes: a true pose, some matches of moved (and cut) boxes, the rest random,
-    // with tight, loose and elongated boxes, so the weights and the bound vary.
+/// Seeded scenes: a true pose, some matches of moved (and cut) boxes, the rest random, with
+/// tight, loose and elongated boxes, so the weights, the bound and the inliers vary.
+pub(super) fn seeded_scenes(
+    config: &BoxPoseConfig,
+) -> impl Iterator<Item = heapless::Vec<BoxMatch, 48>> {
     let mut state = 0x9e37_79b9_u32;
     let mut unit = move || {
         state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
         (state >> 8) as f32 / (1u32 << 24) as f32
     };
-    let config = BoxPoseConfig::default();
-    let mut poses = 0;
-    for scene in 0..60 {
+    let config = *config;
+    (0..60).map(move |scene| {
         let (yaw, t) = (unit() * TAU, Vector3::new(unit() * 20.0 - 10.0, unit() * 20.0, 0.3));
         let count = 3 + scene % 38;
         let mut matches: heapless::Vec<BoxMatch, 48> = heapless::Vec::new();
@@ -132,6 +132,15 @@ fn pruning_hypotheses_by_their_score_bound_changes_no_result() {
                 let _ = matches.push(m);
             }
         }
+        matches
+    })
+}
+
+#[test]
+fn pruning_hypotheses_by_their_score_bound_changes_no_result() {
+    let config = BoxPoseConfig::default();
+    let mut poses = 0;
+    for (scene, matches) in seeded_scenes(&config).enumerate() {
         // The same hypotheses kept, bit for bit, so the same refinements and pose.
         let scales = Scales::of(&config);
         let pruned = best_raw(&matches, &config, &scales, true);
