@@ -226,6 +226,7 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
     let mut batch = vec![0u64; words];
     let mut narrower = vec![0u64; words];
     let mut less = vec![0u64; words];
+    let mut borrow = vec![0u64; words];
     let mut level = 0usize;
     while order.len() < n {
         // The live vertices of degree ≤ level: bit-sliced `degree < level` or `== level`, top
@@ -279,19 +280,26 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
         for v in ones(&batch) {
             core[v] = level;
             order.push(v);
-            // Each live neighbour's degree drops by one: subtract the neighbour word, slice by
-            // slice, while any borrow is left (a live vertex's count includes every neighbour
-            // of the batch: no underflow).
-            for (w, (&row, &live)) in graph.row(v).iter().zip(&alive).enumerate() {
-                let mut borrow = row & live;
-                for b in 0..slices {
-                    if borrow == 0 {
-                        break;
-                    }
-                    let bits = &mut degree_bits[b * words + w];
+            // Each live neighbour's degree drops by one: subtract the live-neighbour words
+            // slice by slice, all words of a slice in one pass, until no borrow is left (a
+            // live vertex's count includes every neighbour of the batch: no underflow).
+            // Word by word, each word's own stop (a borrow chain of 0 to ~8 slices) was a
+            // mispredicted branch: on the 3DMatch FPFH set that loop was 28 % of the clique.
+            let mut any = 0;
+            for ((b, &row), &live) in borrow.iter_mut().zip(graph.row(v)).zip(&alive) {
+                *b = row & live;
+                any |= *b;
+            }
+            for slice in degree_bits.chunks_exact_mut(words) {
+                if any == 0 {
+                    break;
+                }
+                any = 0;
+                for (bits, b) in slice.iter_mut().zip(&mut borrow) {
                     let before = *bits;
-                    *bits = before ^ borrow;
-                    borrow &= !before;
+                    *bits = before ^ *b;
+                    *b &= !before;
+                    any |= *b;
                 }
             }
         }
