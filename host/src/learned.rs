@@ -73,7 +73,9 @@ impl LearnedModel {
         Self::new(leak(bytes), branch).with_context(|| format!("{}", path.display()))
     }
 
+    /// Also installs the fastest encoder kernels this CPU runs ([`crate::kernels`]; same bits).
     fn new(blob: &'static [u8], branch: Option<&'static [u8]>) -> Result<Self> {
+        crate::kernels::install_fastest();
         let model = Model::parse(blob)?;
         sgreg_core::encode::check_dims(&model)
             .map_err(|e| anyhow::anyhow!("weights do not fit this build: {e}"))?;

@@ -10,6 +10,7 @@ pub mod dense;
 pub mod dense_message;
 pub mod embed;
 pub mod io;
+pub mod kernels;
 pub mod labels;
 pub mod learned;
 pub mod message_stats;

@@ -3,10 +3,9 @@
 use sgreg_weights::{GeometryBlock, LayerId, Linear, Model};
 
 use super::geometry::{Term, term};
-use super::logits::logits_of;
+use super::kernels;
 use super::quant::{
-    MATVEC_INPUTS, dot, matvec_64, pack_inputs, requantize_i8, round_i8, round_i16,
-    rounding_divide_by_pot,
+    MATVEC_INPUTS, dot, pack_inputs, requantize_i8, round_i8, round_i16, rounding_divide_by_pot,
 };
 use super::sinusoid::{PER_SCALAR, TRIPLET_EMBEDDING};
 use crate::graph::{SceneGraph, Triplets};
@@ -219,7 +218,7 @@ impl<const C: usize> NeighbourCache<C> {
                 let layer =
                     model.layer(if side == Side::First { LayerId::TriJ } else { LayerId::TriK });
                 let terms = &mut self.terms[entry];
-                matvec_64(layer.weights(), &pack_inputs(x0), terms);
+                (kernels::active().matvec_64)(layer.weights(), &pack_inputs(x0), terms);
                 if side == Side::First {
                     for (t, bias) in terms.iter_mut().zip(layer.biases()) {
                         *t = t.wrapping_add(i32::from_le_bytes(*bias));
@@ -548,13 +547,14 @@ fn attend<const N: usize, const K: usize, const C: usize>(
         return Ok(message);
     }
     let inv_sqrt_d = 1.0 / libm::sqrtf(QKV as f32);
+    let kernels = kernels::active();
     // Column means of the row-softmax attention: m = Σ_t' w_t' v_t'.
     let weights = &mut scratch.attention[..count];
     weights.iter_mut().for_each(|w| *w = 0.0);
     let qkv = qkv.get(..count).unwrap_or(&[]);
     for query in qkv {
         let mut logits = [0.0f32; K];
-        logits_of(query, qkv, inv_sqrt_d, &mut logits);
+        (kernels.logits)(query, qkv, inv_sqrt_d, &mut logits);
         let logits = &mut logits[..count];
         let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         // The exponentials first (a loop that vectorises), then their sum in order: the same
@@ -616,6 +616,7 @@ impl<'a> Projection<'a> {
     /// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale.
     fn apply(&self, x0: &[i8; X0], message: &[i16; QKV]) -> Feature {
         let (mut from_x0, mut from_m) = ([0i32; FEATURE], [0i32; FEATURE]);
+        let matvec_64 = kernels::active().matvec_64;
         matvec_64(self.prj_0.weights(), &pack_inputs(x0), &mut from_x0);
         matvec_64(self.prj_m.weights(), &pack_inputs(message), &mut from_m);
         let mut real = [0.0f32; FEATURE];

@@ -18,14 +18,11 @@ use super::encoder::TripletRow;
 const LANES: usize = 8;
 
 /// `logits[t] = ⟨query, k_t⟩ · scale` for the triplet rows `rows` (f32 bits; the key is the
-/// middle third of a row), with this target's kernel.
-#[inline]
-pub(crate) fn logits_of<const K: usize>(
-    query: &TripletRow,
-    rows: &[TripletRow],
-    scale: f32,
-    logits: &mut [f32; K],
-) {
+/// middle third of a row; `t < min(rows, logits)`), with this target's kernel. Always inlined,
+/// so that a host's build of it for a wider vector unit ([`super::kernels`]) compiles the
+/// whole kernel for that unit.
+#[inline(always)]
+pub fn logits_of(query: &TripletRow, rows: &[TripletRow], scale: f32, logits: &mut [f32]) {
     if cfg!(target_arch = "arm") {
         by_key(query, rows, scale, logits);
     } else {
@@ -40,12 +37,8 @@ fn combine(l: &[f32; LANES]) -> f32 {
 }
 
 /// [`logits_of`] one key at a time, read in place.
-fn by_key<const K: usize>(
-    query: &TripletRow,
-    rows: &[TripletRow],
-    scale: f32,
-    logits: &mut [f32; K],
-) {
+#[inline(always)]
+fn by_key(query: &TripletRow, rows: &[TripletRow], scale: f32, logits: &mut [f32]) {
     for (o, row) in logits.iter_mut().zip(rows) {
         let mut lanes = [0.0f32; LANES];
         let (q_chunks, _) = query[..QKV].as_chunks::<LANES>();
@@ -60,12 +53,8 @@ fn by_key<const K: usize>(
 }
 
 /// [`logits_of`] four keys at a time, each read into an array first.
-fn in_groups<const K: usize>(
-    query: &TripletRow,
-    rows: &[TripletRow],
-    scale: f32,
-    logits: &mut [f32; K],
-) {
+#[inline(always)]
+fn in_groups(query: &TripletRow, rows: &[TripletRow], scale: f32, logits: &mut [f32]) {
     const KEYS: usize = 4;
     let q: [f32; QKV] = core::array::from_fn(|c| f32::from_bits(query[c] as u32));
     let (q_chunks, _) = q.as_chunks::<LANES>();

@@ -18,7 +18,8 @@
 
 mod encoder;
 pub mod geometry;
-mod logits;
+pub mod kernels;
+pub mod logits;
 pub mod quant;
 pub mod sinusoid;
 

@@ -108,7 +108,9 @@ fn mac_pair(acc: i32, w0: u8, w1: u8, pair: u32) -> i32 {
 /// multiply-add on a Cortex-M4 against about 5.5 for a row-by-row kernel (measured in QEMU),
 /// and [`matvec_64_rows`] elsewhere, whose rows of (even, odd) pairs become `pmaddwd` on
 /// x86-64: about 30 instructions per 64-input row (the paired kernel is 1.5× slower there).
-#[inline]
+/// Always inlined (as are the kernels it picks), so that a host's build of it for a wider
+/// vector unit ([`super::kernels`]) compiles the whole kernel for that unit.
+#[inline(always)]
 pub fn matvec_64(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     if cfg!(target_arch = "arm") {
         matvec_64_paired(weights, x, out);
@@ -137,6 +139,7 @@ fn dot_row_64(row: &[u8; MATVEC_INPUTS], inputs: &[i16; MATVEC_INPUTS]) -> i32 {
 }
 
 /// [`matvec_64`] one row at a time with [`dot_row_64`].
+#[inline(always)]
 pub fn matvec_64_rows(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     let inputs: [i16; MATVEC_INPUTS] =
         core::array::from_fn(|i| (x[i / 2] >> (16 * (i % 2))) as u16 as i16);
@@ -147,6 +150,7 @@ pub fn matvec_64_rows(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
 }
 
 /// [`matvec_64`] four rows per pass, sharing each load of an input pair.
+#[inline(always)]
 pub fn matvec_64_paired(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     const ROWS: usize = 4;
     let (row_groups, _) = weights.as_chunks::<{ ROWS * MATVEC_INPUTS }>();

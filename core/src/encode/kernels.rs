@@ -1,0 +1,43 @@
+//! The encoder's two hottest kernels behind a table that a host may replace, once, with
+//! builds of the same functions for a wider vector unit (the host's AVX2 build, chosen at run
+//! time on x86-64 CPUs that have it).
+//!
+//! Every kernel of the table must give the portable kernel's bits. Both are exact by
+//! construction when built for any vector width: the matrix-vector product sums wrapping
+//! integers, and the logits keep a fixed order of f32 additions per key (Rust never fuses a
+//! multiply and an add). A host's test compares its build with the portable one.
+//!
+//! The table is a write-once global ([`once_cell::race::OnceRef`], no `unsafe` here): it only
+//! changes how fast the same bits come out, so no caller needs to know which table is in use.
+
+use once_cell::race::OnceRef;
+
+use super::encoder::TripletRow;
+use super::quant::PackedInputs;
+
+/// The replaceable kernels.
+#[derive(Debug, Clone, Copy)]
+pub struct Kernels {
+    /// [`super::quant::matvec_64`]: `out[c] = Σ_i w[c][i] · x[i]` over 64-input int8 rows.
+    pub matvec_64: fn(&[u8], &PackedInputs, &mut [i32]),
+    /// [`logits`]: `logits[t] = ⟨query, k_t⟩ · scale` over the triplet rows.
+    pub logits: fn(&TripletRow, &[TripletRow], f32, &mut [f32]),
+}
+
+/// This target's portable kernels.
+pub static PORTABLE: Kernels =
+    Kernels { matvec_64: super::quant::matvec_64, logits: super::logits::logits_of };
+
+static INSTALLED: OnceRef<'static, Kernels> = OnceRef::new();
+
+/// Makes `kernels` the encoder's for the rest of the program; false (and nothing changes) when
+/// a table was installed before.
+pub fn install(kernels: &'static Kernels) -> bool {
+    INSTALLED.set(kernels).is_ok()
+}
+
+/// The kernels in use: the installed table, else [`PORTABLE`].
+#[inline]
+pub fn active() -> &'static Kernels {
+    INSTALLED.get().unwrap_or(&PORTABLE)
+}
