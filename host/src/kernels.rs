@@ -10,24 +10,33 @@
 //! Written here with `pulp` (the crate that guards the feature detection and the call into
 //! code compiled for more features) because this crate forbids `unsafe`.
 
-use sgreg_core::encode::kernels::{Kernels, install};
+use sgreg_core::encode::kernels::{Kernels, PORTABLE, active, install};
 
-/// Installs the fastest kernels this CPU runs (once; later calls change nothing) and names
-/// them: `"avx2"` or `"portable"`.
+/// Installs the fastest kernels this CPU runs and names the kernels in use afterwards:
+/// `"avx2"` or `"portable"`. Only the first install of a program counts; loading weights
+/// ([`crate::learned::LearnedModel`]) and the `sgreg` binary's start call this.
 pub fn install_fastest() -> &'static str {
+    if let Some((_, kernels)) = fastest() {
+        install(kernels);
+    }
+    in_use()
+}
+
+/// The name of the kernels in use: `"avx2"`, `"portable"`, or `"other"` (a table installed
+/// by someone else).
+pub fn in_use() -> &'static str {
+    let kernels = active();
     match fastest() {
-        Some((name, kernels)) => {
-            install(kernels);
-            name
-        }
-        None => "portable",
+        Some((name, fastest)) if std::ptr::eq(kernels, fastest) => name,
+        _ if std::ptr::eq(kernels, &PORTABLE) => "portable",
+        _ => "other",
     }
 }
 
 /// The kernels for a wider vector unit this CPU has, if any.
 fn fastest() -> Option<(&'static str, &'static Kernels)> {
     #[cfg(target_arch = "x86_64")]
-    if x86::V3_TOKEN.get_or_init(pulp::x86::V3::try_new).is_some() {
+    if pulp::x86::V3::try_new().is_some() {
         return Some(("avx2", &x86::V3_KERNELS));
     }
     None
@@ -35,32 +44,24 @@ fn fastest() -> Option<(&'static str, &'static Kernels)> {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use std::sync::OnceLock;
-
     use pulp::x86::V3;
     use sgreg_core::encode::TripletRow;
     use sgreg_core::encode::kernels::{Kernels, PORTABLE};
     use sgreg_core::encode::quant::PackedInputs;
 
-    /// The detected AVX2 level, once.
-    pub(super) static V3_TOKEN: OnceLock<Option<V3>> = OnceLock::new();
-
-    /// The core's kernels built for AVX2.
+    /// The core's kernels built for AVX2. Each checks the CPU again (pulp caches the
+    /// detection) and falls back to the portable kernel, so the table is safe anywhere.
     pub(super) static V3_KERNELS: Kernels = Kernels { matvec_64, logits };
 
-    fn token() -> Option<V3> {
-        *V3_TOKEN.get_or_init(V3::try_new)
-    }
-
     fn matvec_64(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
-        match token() {
+        match V3::try_new() {
             Some(simd) => simd.vectorize(|| sgreg_core::encode::quant::matvec_64(weights, x, out)),
             None => (PORTABLE.matvec_64)(weights, x, out),
         }
     }
 
     fn logits(query: &TripletRow, rows: &[TripletRow], scale: f32, logits: &mut [f32]) {
-        match token() {
+        match V3::try_new() {
             Some(simd) => {
                 simd.vectorize(|| sgreg_core::encode::logits::logits_of(query, rows, scale, logits))
             }
@@ -73,7 +74,6 @@ mod x86 {
 mod tests {
     use super::*;
     use sgreg_core::encode::TripletRow;
-    use sgreg_core::encode::kernels::PORTABLE;
 
     /// A fixed LCG over u32.
     fn lcg(state: &mut u32) -> u32 {
@@ -84,6 +84,8 @@ mod tests {
     #[test]
     fn the_fastest_kernels_give_the_portable_bits() {
         let Some((name, fastest)) = fastest() else {
+            // CI's and the development machines' CPUs have AVX2; a machine without it has
+            // only the portable kernels, and nothing to compare.
             eprintln!("no wider kernels on this CPU: nothing to compare");
             return;
         };

@@ -304,6 +304,8 @@ fn add_unknown_labels(
 }
 
 fn run() -> Result<ExitCode> {
+    // Every command that encodes gets the fastest encoder kernels (same bits).
+    sgreg_host::kernels::install_fastest();
     match Cli::parse().command {
         Command::Demo { json } => {
             let report = sgreg_host::demo::run()?;
@@ -339,8 +341,13 @@ fn run() -> Result<ExitCode> {
             bar.finish_and_clear();
             let mut json_report = sgreg_host::bench::to_json(&results);
             json_report["shape_fusion"] = fusion.describe().into();
+            let kernels = sgreg_host::kernels::in_use();
+            json_report["encoder_kernels"] = kernels.into();
             let text = sgreg_host::bench::render(&results);
-            let text = format!("{text}\nshape fusion: {}\n", fusion.describe());
+            let text = format!(
+                "{text}\nshape fusion: {}\nencoder kernels: {kernels} (the same bits on every CPU)\n",
+                fusion.describe()
+            );
             emit(&text, &json_report, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }

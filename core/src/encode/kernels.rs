@@ -2,10 +2,13 @@
 //! builds of the same functions for a wider vector unit (the host's AVX2 build, chosen at run
 //! time on x86-64 CPUs that have it).
 //!
-//! Every kernel of the table must give the portable kernel's bits. Both are exact by
-//! construction when built for any vector width: the matrix-vector product sums wrapping
-//! integers, and the logits keep a fixed order of f32 additions per key (Rust never fuses a
-//! multiply and an add). A host's test compares its build with the portable one.
+//! Every kernel of the table must give the portable kernel's bits (for logits: on every input
+//! that is not NaN; NaN payloads are unspecified, and the encoder rounds a NaN to 0 either way).
+//! Builds of the core's own kernels for any vector width do by construction: the
+//! matrix-vector product sums wrapping integers, and the logits keep a fixed order of f32
+//! additions per key (Rust never fuses a multiply and an add). The host's test compares its
+//! build with the portable one. The firmware never installs a table and calls the portable
+//! kernels through it (an indirect call each: 17 k instructions of the floor scene's match).
 //!
 //! The table is a write-once global ([`once_cell::race::OnceRef`], no `unsafe` here): it only
 //! changes how fast the same bits come out, so no caller needs to know which table is in use.
@@ -15,12 +18,15 @@ use once_cell::race::OnceRef;
 use super::encoder::TripletRow;
 use super::quant::PackedInputs;
 
-/// The replaceable kernels.
+/// The replaceable kernels. Each must give its portable kernel's bits, with the same length
+/// rules.
 #[derive(Debug, Clone, Copy)]
 pub struct Kernels {
-    /// [`super::quant::matvec_64`]: `out[c] = Σ_i w[c][i] · x[i]` over 64-input int8 rows.
+    /// As [`super::quant::matvec_64`]: `out[c] = Σ_i w[c][i] · x[i]` over 64-input int8 rows
+    /// for every `c < out.len()`, 0 for rows missing from the weights.
     pub matvec_64: fn(&[u8], &PackedInputs, &mut [i32]),
-    /// [`logits`]: `logits[t] = ⟨query, k_t⟩ · scale` over the triplet rows.
+    /// As [`super::logits::logits_of`]: `logits[t] = ⟨query, k_t⟩ · scale` for
+    /// `t < min(rows, logits)`, the rest of `logits` untouched.
     pub logits: fn(&TripletRow, &[TripletRow], f32, &mut [f32]),
 }
 
@@ -31,7 +37,8 @@ pub static PORTABLE: Kernels =
 static INSTALLED: OnceRef<'static, Kernels> = OnceRef::new();
 
 /// Makes `kernels` the encoder's for the rest of the program; false (and nothing changes) when
-/// a table was installed before.
+/// a table was installed before. `kernels` must give [`PORTABLE`]'s bits (see [`Kernels`]):
+/// every encoding of the program runs on it.
 pub fn install(kernels: &'static Kernels) -> bool {
     INSTALLED.set(kernels).is_ok()
 }

@@ -3,11 +3,11 @@
 //! Every kernel gives the same bits: a logit is eight partial sums over the channels
 //! `8m + lane` (m = 0..8 in order, from 0.0), combined as `((l0 + l1) + (l2 + l3)) +
 //! ((l4 + l5) + (l6 + l7))`. The kernels differ only in how the compiler sees the loops:
-//! - [`by_key`] reads each key in place. On a Cortex-M4 (scalar FPU) that is the cheapest
-//!   (7.33 M instructions for the floor scene's encoding against 7.58 M for [`in_groups`]).
+//! - `by_key` reads each key in place. On a Cortex-M4 (scalar FPU) that is the cheapest
+//!   (7.33 M instructions for the floor scene's encoding against 7.58 M for `in_groups`).
 //!   On x86-64 LLVM vectorised it across four keys, gathering every channel from four rows
 //!   768 bytes apart with one `insertps` per value.
-//! - [`in_groups`] takes the keys four at a time, each first read into an f32 array, and LLVM
+//! - `in_groups` takes the keys four at a time, each first read into an f32 array, and LLVM
 //!   then vectorises along the channels: the host's encoding of the 40-node pair went from
 //!   0.84 to 0.71 ms (one key at a time with the array: 0.76 ms).
 

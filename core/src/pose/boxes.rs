@@ -230,6 +230,13 @@ impl BoxMatch {
         self.weight
     }
 
+    /// The match's term of a hypothesis's score, `w · max(0, 1 − r²)`, given its squared
+    /// residual `r2` under the hypothesis (a NaN residual adds 0).
+    #[inline(always)]
+    fn score_term(&self, r2: f32) -> f32 {
+        self.weight * (1.0 - r2).max(0.0)
+    }
+
     /// Squared residual under `pose`, in units of the bounds (an inlier is below 1). The yaw
     /// term is the sine of the yaw difference (up to a half turn) over the sine of the bound.
     pub fn residual2(&self, pose: &BoxPose, config: &BoxPoseConfig) -> f32 {
@@ -495,7 +502,7 @@ fn score_above(
     scales: &Scales,
     floor: Option<Floor>,
 ) -> Option<f32> {
-    let term = |m: &BoxMatch| m.weight * (1.0 - m.residual2_at(pose, scales)).max(0.0);
+    let term = |m: &BoxMatch| m.score_term(m.residual2_at(pose, scales));
     let mut total = 0.0f32;
     match floor {
         None => matches.iter().for_each(|m| total += term(m)),

@@ -282,24 +282,23 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
             order.push(v);
             // Each live neighbour's degree drops by one: subtract the live-neighbour words
             // slice by slice, all words of a slice in one pass, until no borrow is left (a
-            // live vertex's count includes every neighbour of the batch: no underflow).
-            // Word by word, each word's own stop (a borrow chain of 0 to ~8 slices) was a
-            // mispredicted branch: on the 3DMatch FPFH set that loop was 28 % of the clique.
-            let mut any = 0;
+            // live vertex's count includes every neighbour of the batch: no underflow). Word
+            // by word, each word's own stop was a mispredicted branch.
+            let mut borrowing = 0;
             for ((b, &row), &live) in borrow.iter_mut().zip(graph.row(v)).zip(&alive) {
                 *b = row & live;
-                any |= *b;
+                borrowing |= *b;
             }
             for slice in degree_bits.chunks_exact_mut(words) {
-                if any == 0 {
+                if borrowing == 0 {
                     break;
                 }
-                any = 0;
+                borrowing = 0;
                 for (bits, b) in slice.iter_mut().zip(&mut borrow) {
                     let before = *bits;
                     *bits = before ^ *b;
                     *b &= !before;
-                    any |= *b;
+                    borrowing |= *b;
                 }
             }
         }

@@ -63,7 +63,7 @@ fn score_and_flags(
     let mut flags = Flags::default();
     for (i, m) in matches.iter().enumerate() {
         let r2 = m.residual2_at(pose, scales);
-        total += m.weight * (1.0 - r2).max(0.0);
+        total += m.score_term(r2);
         if r2 < 1.0 {
             set(&mut flags.inlier, i);
             if nearer_opposite(pose, m) {
@@ -82,9 +82,9 @@ pub(super) fn refine(
     config: &BoxPoseConfig,
     scales: &Scales,
 ) -> Hypothesis {
-    let mut flags = (matches.len() <= FLAGGED)
-        .then(|| score_and_flags(matches, &pose, scales).map(|(_, flags)| flags))
-        .flatten();
+    let flagged = matches.len() <= FLAGGED && config.refine_rounds > 0;
+    let mut flags =
+        flagged.then(|| score_and_flags(matches, &pose, scales).map(|(_, f)| f)).flatten();
     for _ in 0..config.refine_rounds {
         let next = match &flags {
             Some(f) => solve_inliers(matches, |i, _| f.inlier(i), |i, _| f.flipped(i), scales),
@@ -228,7 +228,8 @@ mod tests {
     use super::*;
 
     /// The refinement as first written: every round re-tests every match against the pose it
-    /// starts from, and only a pose equal to the last one ends it.
+    /// starts from; a pose equal to the last one, a failed solve or a score that is not finite
+    /// ends it.
     fn plain_refine(
         matches: &[BoxMatch],
         mut pose: Hypothesis,
@@ -253,17 +254,24 @@ mod tests {
         pose
     }
 
+    /// The bits of a pose (`==` would take −0.0 for 0.0).
+    fn bits(pose: &Hypothesis) -> [u32; 6] {
+        let t = pose.translation;
+        [pose.cos, pose.sin, t.x, t.y, t.z, pose.score].map(f32::to_bits)
+    }
+
     #[test]
     fn kept_flags_refine_every_hypothesis_to_the_plain_loops_bits() {
         let mut refined = 0;
-        for rounds in [1, 2, 3, 10] {
+        for rounds in [0, 1, 2, 3, 10] {
             let config = BoxPoseConfig { refine_rounds: rounds, ..Default::default() };
             let scales = Scales::of(&config);
             for (scene, matches) in seeded_scenes(&config).enumerate() {
                 for start in best_raw(&matches, &config, &scales, true) {
                     let plain = plain_refine(&matches, start, &config, &scales);
-                    assert_eq!(refine(&matches, start, &config, &scales), plain, "scene {scene}");
-                    refined += usize::from(plain != start);
+                    let kept = refine(&matches, start, &config, &scales);
+                    assert_eq!(bits(&kept), bits(&plain), "scene {scene}, {rounds} rounds");
+                    refined += usize::from(bits(&plain) != bits(&start));
                 }
             }
         }
@@ -271,19 +279,23 @@ mod tests {
     }
 
     #[test]
-    fn more_matches_than_flags_refine_to_the_plain_loops_bits_too() {
+    fn the_flagged_limit_and_past_it_refine_to_the_plain_loops_bits_too() {
         let config = BoxPoseConfig::default();
         let scales = Scales::of(&config);
-        let mut matches: heapless::Vec<BoxMatch, 300> = heapless::Vec::new();
+        let mut all: heapless::Vec<BoxMatch, 300> = heapless::Vec::new();
         for m in seeded_scenes(&config).flatten() {
-            let _ = matches.push(m);
+            let _ = all.push(m);
         }
-        assert!(matches.len() > FLAGGED);
-        let starts = best_raw(&matches, &config, &scales, true);
-        assert!(!starts.is_empty());
-        for start in starts {
-            let plain = plain_refine(&matches, start, &config, &scales);
-            assert_eq!(refine(&matches, start, &config, &scales), plain);
+        // The last flagged length, the first one past it, and a longer one.
+        for len in [FLAGGED, FLAGGED + 1, 300] {
+            let matches = all.get(..len).expect("enough seeded matches");
+            let starts = best_raw(matches, &config, &scales, true);
+            assert!(!starts.is_empty());
+            for start in starts {
+                let plain = plain_refine(matches, start, &config, &scales);
+                let kept = refine(matches, start, &config, &scales);
+                assert_eq!(bits(&kept), bits(&plain), "{len} matches");
+            }
         }
     }
 }
