@@ -218,7 +218,7 @@ impl<const C: usize> NeighbourCache<C> {
                 let layer =
                     model.layer(if side == Side::First { LayerId::TriJ } else { LayerId::TriK });
                 let terms = &mut self.terms[entry];
-                (kernels::active().matvec_64)(layer.weights(), &pack_inputs(x0), terms);
+                kernels::matvec_64(layer.weights(), &pack_inputs(x0), terms);
                 if side == Side::First {
                     for (t, bias) in terms.iter_mut().zip(layer.biases()) {
                         *t = t.wrapping_add(i32::from_le_bytes(*bias));
@@ -547,14 +547,13 @@ fn attend<const N: usize, const K: usize, const C: usize>(
         return Ok(message);
     }
     let inv_sqrt_d = 1.0 / libm::sqrtf(QKV as f32);
-    let kernels = kernels::active();
     // Column means of the row-softmax attention: m = Σ_t' w_t' v_t'.
     let weights = &mut scratch.attention[..count];
     weights.iter_mut().for_each(|w| *w = 0.0);
     let qkv = qkv.get(..count).unwrap_or(&[]);
     for query in qkv {
         let mut logits = [0.0f32; K];
-        (kernels.logits)(query, qkv, inv_sqrt_d, &mut logits);
+        kernels::logits(query, qkv, inv_sqrt_d, &mut logits);
         let logits = &mut logits[..count];
         let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         // The exponentials first (a loop that vectorises), then their sum in order: the same
@@ -616,9 +615,8 @@ impl<'a> Projection<'a> {
     /// `W x¹` for `x¹ = [x⁰ ‖ m]`, quantized with its own scale.
     fn apply(&self, x0: &[i8; X0], message: &[i16; QKV]) -> Feature {
         let (mut from_x0, mut from_m) = ([0i32; FEATURE], [0i32; FEATURE]);
-        let matvec_64 = kernels::active().matvec_64;
-        matvec_64(self.prj_0.weights(), &pack_inputs(x0), &mut from_x0);
-        matvec_64(self.prj_m.weights(), &pack_inputs(message), &mut from_m);
+        kernels::matvec_64(self.prj_0.weights(), &pack_inputs(x0), &mut from_x0);
+        kernels::matvec_64(self.prj_m.weights(), &pack_inputs(message), &mut from_m);
         let mut real = [0.0f32; FEATURE];
         // The one bias of the projection is PRJ0's; both halves share its accumulator scale.
         let constants = self.prj_0.biases().iter().zip(self.prj_0.weight_scales());
