@@ -7,9 +7,10 @@
 //! Builds of the core's own kernels for any vector width do by construction: the
 //! matrix-vector product sums wrapping integers, and the logits keep a fixed order of f32
 //! additions per key (Rust never fuses a multiply and an add). The host's test compares its
-//! build with the portable one. On 32-bit Arm (the firmware's targets) the encoder calls the
-//! portable kernels directly and never reads the table: no atomic load and no indirect call
-//! per kernel call on a Cortex-M4.
+//! build with the portable one. The firmware, which installs nothing, calls the portable
+//! kernels through the table too: one atomic load and one indirect call per kernel call (a
+//! version that called them directly on 32-bit Arm saved 2.8 k of the floor scene's 7.28 M
+//! encode instructions on the Cortex-M4, not worth a second path).
 //!
 //! The table is a write-once global ([`once_cell::race::OnceRef`], no `unsafe` here): it only
 //! changes how fast the same bits come out, so no caller needs to know which table is in use.
@@ -37,15 +38,14 @@ pub static PORTABLE: Kernels =
 
 static INSTALLED: OnceRef<'static, Kernels> = OnceRef::new();
 
-/// Makes `kernels` the encoder's for the rest of the program (not on 32-bit Arm, see the
-/// module docs); false (and nothing changes) when a table was installed before. `kernels` must give [`PORTABLE`]'s bits (see [`Kernels`]):
+/// Makes `kernels` the encoder's for the rest of the program; false (and nothing changes) when
+/// a table was installed before. `kernels` must give [`PORTABLE`]'s bits (see [`Kernels`]):
 /// every encoding of the program runs on it.
 pub fn install(kernels: &'static Kernels) -> bool {
     INSTALLED.set(kernels).is_ok()
 }
 
-/// The kernels in use: the installed table, else [`PORTABLE`] (on 32-bit Arm the encoder
-/// uses [`PORTABLE`]'s kernels whatever this says).
+/// The kernels in use: the installed table, else [`PORTABLE`].
 #[inline]
 pub fn active() -> &'static Kernels {
     INSTALLED.get().unwrap_or(&PORTABLE)
@@ -54,19 +54,11 @@ pub fn active() -> &'static Kernels {
 /// The encoder's matrix-vector product: [`Kernels::matvec_64`] of the kernels in use.
 #[inline(always)]
 pub(crate) fn matvec_64(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
-    if cfg!(target_arch = "arm") {
-        super::quant::matvec_64(weights, x, out);
-    } else {
-        (active().matvec_64)(weights, x, out);
-    }
+    (active().matvec_64)(weights, x, out);
 }
 
 /// The encoder's attention logits: [`Kernels::logits`] of the kernels in use.
 #[inline(always)]
 pub(crate) fn logits(query: &TripletRow, rows: &[TripletRow], scale: f32, logits: &mut [f32]) {
-    if cfg!(target_arch = "arm") {
-        super::logits::logits_of(query, rows, scale, logits);
-    } else {
-        (active().logits)(query, rows, scale, logits);
-    }
+    (active().logits)(query, rows, scale, logits);
 }

@@ -19,10 +19,9 @@ const LANES: usize = 8;
 
 /// `logits[t] = ⟨query, k_t⟩ · scale` for the triplet rows `rows` (f32 bits; the key is the
 /// middle third of a row; `t < min(rows, logits)`), with this target's kernel. Always inlined
-/// off 32-bit Arm, so that a host's build of it for a wider vector unit ([`super::kernels`])
-/// compiles the whole kernel for that unit.
-#[cfg_attr(target_arch = "arm", inline)]
-#[cfg_attr(not(target_arch = "arm"), inline(always))]
+/// (as are the kernels it picks), so that a host's build of it for a wider vector unit
+/// ([`super::kernels`]) compiles the whole kernel for that unit.
+#[inline(always)]
 pub fn logits_of(query: &TripletRow, rows: &[TripletRow], scale: f32, logits: &mut [f32]) {
     if cfg!(target_arch = "arm") {
         by_key(query, rows, scale, logits);
@@ -38,6 +37,7 @@ fn combine(l: &[f32; LANES]) -> f32 {
 }
 
 /// [`logits_of`] one key at a time, read in place.
+#[inline(always)]
 fn by_key(query: &TripletRow, rows: &[TripletRow], scale: f32, logits: &mut [f32]) {
     for (o, row) in logits.iter_mut().zip(rows) {
         let mut lanes = [0.0f32; LANES];

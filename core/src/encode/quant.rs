@@ -108,11 +108,10 @@ fn mac_pair(acc: i32, w0: u8, w1: u8, pair: u32) -> i32 {
 /// multiply-add on a Cortex-M4 against about 5.5 for a row-by-row kernel (measured in QEMU),
 /// and [`matvec_64_rows`] elsewhere, whose rows of (even, odd) pairs become `pmaddwd` on
 /// x86-64: about 30 instructions per 64-input row (the paired kernel is 1.5× slower there).
-/// Always inlined off 32-bit Arm (as is the kernel it picks there), so that a host's build of
-/// it for a wider vector unit ([`super::kernels`]) compiles the whole kernel for that unit; on
-/// Arm inlining it into three call sites cost 2.2 KB of flash and 112 B of stack.
-#[cfg_attr(target_arch = "arm", inline)]
-#[cfg_attr(not(target_arch = "arm"), inline(always))]
+/// Always inlined (as are the kernels it picks), so that a host's build of it for a wider
+/// vector unit ([`super::kernels`]) compiles the whole kernel for that unit. The encoder
+/// reaches it only through the kernel table, so it is built once per target all the same.
+#[inline(always)]
 pub fn matvec_64(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     if cfg!(target_arch = "arm") {
         matvec_64_paired(weights, x, out);
@@ -152,6 +151,7 @@ pub fn matvec_64_rows(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
 }
 
 /// [`matvec_64`] four rows per pass, sharing each load of an input pair.
+#[inline(always)]
 pub fn matvec_64_paired(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     const ROWS: usize = 4;
     let (row_groups, _) = weights.as_chunks::<{ ROWS * MATVEC_INPUTS }>();

@@ -102,11 +102,11 @@ pub(super) fn refine(
             break;
         }
         pose = next;
-        if flags.is_some() {
-            if flags == Some(next_flags) {
+        if let Some(flags) = &mut flags {
+            if *flags == next_flags {
                 break;
             }
-            flags = Some(next_flags);
+            *flags = next_flags;
         }
     }
     pose
