@@ -10,6 +10,7 @@
 //! heuristic, or exact without colouring bounds or bitsets, and none takes a lower bound.
 
 use super::bitgraph::{BitGraph, ones};
+use super::sliced::{CarrySaveSum, SlicedCounts};
 
 /// Word operations allowed for the many-seed greedy lower bound.
 const GREEDY_BUDGET: usize = 40_000_000;
@@ -209,24 +210,15 @@ fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
 /// [`degeneracy`] given every vertex's degree (`degrees[v]`, as [`BitGraph::degree`]).
 fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usize>) {
     let (n, words) = (graph.len(), graph.words());
-    let largest = degrees.iter().copied().max().unwrap_or(0);
-    let slices = (usize::BITS - largest.leading_zeros()).max(1) as usize;
-    // Word w of slice b holds bit b of the degrees of vertices 64·w … 64·w + 63.
-    let mut degree_bits = vec![0u64; slices * words];
-    for (v, &degree) in degrees.iter().enumerate() {
-        for b in 0..slices {
-            if degree >> b & 1 == 1 {
-                degree_bits[b * words + v / 64] |= 1 << (v % 64);
-            }
-        }
-    }
+    let mut degree = SlicedCounts::new(degrees);
+    // A batch's live-neighbour rows, summed carry-save before one subtraction.
+    let mut removed = CarrySaveSum::new(words, n);
     let mut core = vec![0usize; n];
     let mut order = Vec::with_capacity(n);
     let mut alive = full_set(n);
     let mut batch = vec![0u64; words];
     let mut narrower = vec![0u64; words];
     let mut less = vec![0u64; words];
-    let mut borrow = vec![0u64; words];
     let mut level = 0usize;
     while order.len() < n {
         // The live vertices of degree ≤ level: bit-sliced `degree < level` or `== level`, top
@@ -234,8 +226,8 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
         // takes every live vertex.
         batch.copy_from_slice(&alive);
         less.fill(0);
-        if level >> slices == 0 {
-            for (b, slice) in degree_bits.chunks_exact(words).enumerate().rev() {
+        if level >> degree.slices() == 0 {
+            for (b, slice) in degree.slice_words().enumerate().rev() {
                 if level >> b & 1 == 1 {
                     for ((l, e), &d) in less.iter_mut().zip(&mut batch).zip(slice) {
                         *l |= *e & !d;
@@ -258,7 +250,7 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
             // vertices with a 0 in each slice, top down, whenever any live candidate has one;
             // what remains has that least degree, and is the next batch.
             batch.copy_from_slice(&alive);
-            for slice in degree_bits.chunks_exact(words).rev() {
+            for slice in degree.slice_words().rev() {
                 let mut any = 0;
                 for ((z, &c), &d) in narrower.iter_mut().zip(&batch).zip(slice) {
                     *z = c & !d;
@@ -269,39 +261,22 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
                 }
             }
             let Some(v) = ones(&batch).next() else { break };
-            let degree: usize = (0..slices)
-                .map(|b| ((degree_bits[b * words + v / 64] >> (v % 64) & 1) as usize) << b)
-                .sum();
-            level = level.max(degree);
+            level = level.max(degree.get(v));
         }
         for (a, &b) in alive.iter_mut().zip(&batch) {
             *a &= !b;
         }
+        // Each live neighbour's degree drops by its number of neighbours in the batch (a live
+        // vertex's count includes every one of them: no underflow). Summed carry-save, one
+        // full adder per row, then subtracted at once: per vertex of the batch that is a few
+        // word operations per 64 vertices, where a subtraction of its own row was a borrow
+        // chain through most of the slices.
         for v in ones(&batch) {
             core[v] = level;
             order.push(v);
-            // Each live neighbour's degree drops by one: subtract the live-neighbour words
-            // slice by slice, all words of a slice in one pass, until no borrow is left (a
-            // live vertex's count includes every neighbour of the batch: no underflow). Word
-            // by word, each word's own stop was a mispredicted branch.
-            let mut borrowing = 0;
-            for ((b, &row), &live) in borrow.iter_mut().zip(graph.row(v)).zip(&alive) {
-                *b = row & live;
-                borrowing |= *b;
-            }
-            for slice in degree_bits.chunks_exact_mut(words) {
-                if borrowing == 0 {
-                    break;
-                }
-                borrowing = 0;
-                for (bits, b) in slice.iter_mut().zip(&mut borrow) {
-                    let before = *bits;
-                    *bits = before ^ *b;
-                    *b &= !before;
-                    borrowing |= *b;
-                }
-            }
+            removed.add_and(graph.row(v), &alive);
         }
+        degree.subtract(&mut removed);
     }
     (core, order)
 }
@@ -498,7 +473,7 @@ impl Search {
     /// True when a greedy colouring of `set` leaves room for a clique of the best size in it
     /// (with the vertex branched on, one larger than the best).
     fn colouring_may_beat(&self, graph: &BitGraph, set: &[u64]) -> bool {
-        colour(graph, set).1.last().is_some_and(|&c| c >= self.best_len)
+        colours_reach(graph, set, self.best_len)
     }
 
     /// Searches the cliques `v` forms with `candidates` (all adjacent to `v`): peeled to the
@@ -579,20 +554,71 @@ impl Search {
 
 /// Greedy sequential colouring of `candidates`: vertices in colour order with their colour
 /// numbers (1-based, non-decreasing) — an upper bound on any clique among them.
+fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
+    let size = count(candidates);
+    let (mut order, mut colours) = (Vec::with_capacity(size), Vec::with_capacity(size));
+    colour_classes(
+        graph,
+        candidates,
+        |v, colour| {
+            order.push(v);
+            colours.push(colour);
+        },
+        |_, _| None,
+    );
+    (order, colours)
+}
+
+/// True when the greedy colouring of `candidates` ([`colour`]) uses at least `target`
+/// colours. It stops as soon as that is settled: after a class `k` with `left` vertices still
+/// uncoloured, at least `k` and at most `k + left` colours are used. On the 3DMatch FPFH set's
+/// bound checks, the last ~10 % of the vertices (often one per class) need not be coloured.
+fn colours_reach(graph: &BitGraph, candidates: &[u64], target: usize) -> bool {
+    colour_classes(
+        graph,
+        candidates,
+        |_, _| {},
+        |colours, left| {
+            if colours >= target && colours > 0 {
+                Some(true)
+            } else if colours + left < target {
+                Some(false)
+            } else {
+                None
+            }
+        },
+    )
+    .unwrap_or(false)
+}
+
+/// The greedy colouring behind [`colour`]: `take(v, colour)` for each vertex in colour order;
+/// `settled(colours, left)` before each class and at the end (with the classes so far and the
+/// vertices still uncoloured) ends it early with its answer. `None` when it ran to the end
+/// unsettled.
 ///
 /// Each class takes, in index order, every uncoloured vertex not adjacent to one it already
 /// took. Words before the current vertex's are empty in the open set, so the scan and the
 /// row subtraction start at that word.
-fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
+fn colour_classes(
+    graph: &BitGraph,
+    candidates: &[u64],
+    mut take: impl FnMut(usize, usize),
+    mut settled: impl FnMut(usize, usize) -> Option<bool>,
+) -> Option<bool> {
     let mut uncoloured = candidates.to_vec();
     let mut left = count(&uncoloured);
-    let (mut order, mut colours) = (Vec::with_capacity(left), Vec::with_capacity(left));
     let mut open = vec![0u64; uncoloured.len()];
     // Uncoloured vertices lie in words first_word..end only: the scans, copies and row
     // subtractions stop at `end`, which falls as the sparse tail (coloured early) empties
     // (43.6 M instructions of colouring against 45.3 M for the 3DMatch set's exact clique).
     let (mut colour, mut first_word, mut end) = (0, 0, uncoloured.len());
-    while left > 0 {
+    loop {
+        if let Some(answer) = settled(colour, left) {
+            return Some(answer);
+        }
+        if left == 0 {
+            return None;
+        }
         colour += 1;
         while uncoloured[first_word] == 0 {
             first_word += 1;
@@ -615,8 +641,7 @@ fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
             }
             let bit = open[w].trailing_zeros() as usize;
             let v = w * 64 + bit;
-            order.push(v);
-            colours.push(colour);
+            take(v, colour);
             uncoloured[w] &= !(1 << bit);
             open[w] &= !(1 << bit);
             left -= 1;
@@ -625,13 +650,25 @@ fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
             }
         }
     }
-    (order, colours)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    /// A graph on `n` vertices with each edge drawn with probability `density`.
+    fn random_graph(rng: &mut impl Rng, n: usize, density: f64) -> BitGraph {
+        let mut graph = BitGraph::new(n);
+        for a in 0..n {
+            for b in a + 1..n {
+                if rng.random::<f64>() < density {
+                    graph.add_edge(a, b);
+                }
+            }
+        }
+        graph
+    }
 
     /// Core numbers by definition: repeatedly remove a live vertex of least live degree; a
     /// vertex's core number is the largest such degree so far.
@@ -654,14 +691,7 @@ mod tests {
     fn degeneracy_gives_exact_cores_and_a_peeling_order_across_word_edges_and_densities() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for (n, density) in [(0, 0.5), (1, 0.5), (63, 0.1), (64, 0.9), (65, 0.5), (130, 0.3)] {
-            let mut graph = BitGraph::new(n);
-            for a in 0..n {
-                for b in a + 1..n {
-                    if rng.random::<f64>() < density {
-                        graph.add_edge(a, b);
-                    }
-                }
-            }
+            let graph = random_graph(&mut rng, n, density);
             let (core, order) = degeneracy(&graph);
             assert_eq!(core, core_by_definition(&graph), "n = {n}, density {density}");
             let mut sorted = order.clone();
@@ -674,6 +704,27 @@ mod tests {
                 assert!(later <= core[v], "n = {n}, density {density}, vertex {v}");
                 if k > 0 {
                     assert!(core[order[k - 1]] <= core[v]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn colours_reach_agrees_with_the_whole_colouring_for_every_target() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        for (n, density) in [(0, 0.5), (1, 0.5), (40, 0.1), (70, 0.5), (130, 0.9), (200, 0.97)] {
+            let graph = random_graph(&mut rng, n, density);
+            // Every vertex, and a random half.
+            let every = full_set(n);
+            let half: Vec<u64> = every.iter().map(|&w| w & rng.random::<u64>()).collect();
+            for set in [&every, &half] {
+                let used = colour(&graph, set).1.last().copied().unwrap_or(0);
+                for target in 0..=n + 1 {
+                    assert_eq!(
+                        colours_reach(&graph, set, target),
+                        count(set) > 0 && used >= target,
+                        "n = {n}, density {density}, target {target}, {used} colours"
+                    );
                 }
             }
         }
@@ -697,14 +748,7 @@ mod tests {
     fn k_core_is_the_vertices_of_core_number_at_least_k_for_every_k() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for (n, density) in [(0, 0.5), (1, 0.5), (40, 0.2), (70, 0.6), (70, 0.97)] {
-            let mut graph = BitGraph::new(n);
-            for a in 0..n {
-                for b in a + 1..n {
-                    if rng.random::<f64>() < density {
-                        graph.add_edge(a, b);
-                    }
-                }
-            }
+            let graph = random_graph(&mut rng, n, density);
             let core = core_by_definition(&graph);
             let degree = graph.degrees();
             // Up to past the largest core, where the core is empty (and the peeling stops early).
