@@ -5,9 +5,9 @@
 //! The peeling order of max clique keeps the live degrees this way ([`SlicedCounts`]) and
 //! lowers them by every vertex of a batch at once: the batch's live-neighbour bitsets are first
 //! summed carry-save ([`CarrySaveSum`], about one full adder per bitset), then the sum is
-//! subtracted from the degrees in one borrow chain. Written here: the bit-slicing crates on
-//! crates.io transpose fixed-size arrays for ciphers and have neither a carry-save sum nor a
-//! subtraction of one sliced number from another.
+//! subtracted from the degrees in one borrow chain. Written here rather than taken from a
+//! crate: it is a few loops over the graph's own 64-vertex words, and a general bit-slicing
+//! crate would first copy every batch's rows into its own layout.
 
 /// A count per position `0..64 · words`, `slices` bits each, bit-sliced: word `w` of slice `b`
 /// holds bit `b` of the counts of positions `64 · w … 64 · w + 63`.
@@ -42,7 +42,8 @@ impl SlicedCounts {
 
     /// The slices, lowest bit first, `words` words each.
     pub(crate) fn slice_words(&self) -> std::slice::ChunksExact<'_, u64> {
-        self.bits.chunks_exact(self.words)
+        // (No positions: no words, and no slices to yield; a chunk size must not be 0.)
+        self.bits.chunks_exact(self.words.max(1))
     }
 
     /// The count of position `p`.
@@ -59,7 +60,7 @@ impl SlicedCounts {
         let words = self.words;
         let borrow = &mut sum.carry;
         borrow.fill(0);
-        for (b, slice) in self.bits.chunks_exact_mut(words).enumerate() {
+        for (b, slice) in self.bits.chunks_exact_mut(words.max(1)).enumerate() {
             if b < levels {
                 let x = &sum.levels[b * words..(b + 1) * words];
                 for ((d, &x), borrow) in slice.iter_mut().zip(x).zip(borrow.iter_mut()) {
@@ -194,7 +195,7 @@ mod tests {
     fn subtracting_carry_saved_sums_matches_plain_counts() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for (positions, bitsets_per_round) in
-            [(1usize, 1usize), (63, 2), (64, 5), (65, 17), (300, 1), (300, 64)]
+            [(0usize, 1usize), (1, 1), (63, 2), (64, 5), (65, 17), (300, 1), (300, 64)]
         {
             let words = positions.div_ceil(64);
             let mut plain: Vec<usize> = (0..positions).map(|_| rng.random_range(0..5000)).collect();
@@ -209,7 +210,9 @@ mod tests {
             for _round in 0..4 {
                 for _ in 0..bitsets_per_round {
                     let mut a: Vec<u64> = (0..words).map(|_| rng.random()).collect();
-                    a[words - 1] &= tail;
+                    if let Some(last) = a.last_mut() {
+                        *last &= tail;
+                    }
                     let b: Vec<u64> = (0..words).map(|_| rng.random()).collect();
                     for (p, count) in plain.iter_mut().enumerate() {
                         *count -= ((a[p / 64] & b[p / 64]) >> (p % 64) & 1) as usize;
