@@ -197,12 +197,12 @@ pub fn core_numbers(graph: &BitGraph) -> Vec<usize> {
 /// 5,678 searches for the least degree, and the colouring in the reverse order leaves 124
 /// vertices above the maximum clique against 128.
 ///
-/// The live degrees are kept bit-sliced: bit `b` of every vertex's degree in one bitset, so
-/// removing a vertex subtracts its live-neighbour word from each 64-vertex word of counters
-/// (a borrow chain over a few slices), and a batch is one bit-sliced comparison with `k`. On
-/// the dense graphs max clique meets here (thousands of vertices, degree ~1000) that is a few
-/// word operations per 64 vertices instead of one scattered decrement per edge, which the
-/// bucket queue of Batagelj–Zaversnik also pays.
+/// The live degrees are kept bit-sliced ([`SlicedCounts`]: bit `b` of every vertex's degree in
+/// one bitset), so finding a batch is one bit-sliced comparison with `k`, and removing it sums
+/// its vertices' live-neighbour rows carry-save and subtracts the sum once. On the dense graphs
+/// max clique meets here (thousands of vertices, degree ~1000) that is a few word operations
+/// per 64 vertices instead of one scattered decrement per edge, which the bucket queue of
+/// Batagelj–Zaversnik also pays.
 fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
     degeneracy_from(graph, &graph.degrees())
 }
@@ -210,9 +210,10 @@ fn degeneracy(graph: &BitGraph) -> (Vec<usize>, Vec<usize>) {
 /// [`degeneracy`] given every vertex's degree (`degrees[v]`, as [`BitGraph::degree`]).
 fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usize>) {
     let (n, words) = (graph.len(), graph.words());
-    let mut degree = SlicedCounts::new(degrees);
+    debug_assert_eq!(degrees.len(), n, "a degree per vertex");
+    let mut live_degree = SlicedCounts::new(degrees);
     // A batch's live-neighbour rows, summed carry-save before one subtraction.
-    let mut removed = CarrySaveSum::new(words, n);
+    let mut batch_neighbours = CarrySaveSum::new(words, n);
     let mut core = vec![0usize; n];
     let mut order = Vec::with_capacity(n);
     let mut alive = full_set(n);
@@ -226,8 +227,8 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
         // takes every live vertex.
         batch.copy_from_slice(&alive);
         less.fill(0);
-        if level >> degree.slices() == 0 {
-            for (b, slice) in degree.slice_words().enumerate().rev() {
+        if level >> live_degree.slices() == 0 {
+            for (b, slice) in live_degree.slice_words().enumerate().rev() {
                 if level >> b & 1 == 1 {
                     for ((l, e), &d) in less.iter_mut().zip(&mut batch).zip(slice) {
                         *l |= *e & !d;
@@ -250,7 +251,7 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
             // vertices with a 0 in each slice, top down, whenever any live candidate has one;
             // what remains has that least degree, and is the next batch.
             batch.copy_from_slice(&alive);
-            for slice in degree.slice_words().rev() {
+            for slice in live_degree.slice_words().rev() {
                 let mut any = 0;
                 for ((z, &c), &d) in narrower.iter_mut().zip(&batch).zip(slice) {
                     *z = c & !d;
@@ -261,22 +262,29 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
                 }
             }
             let Some(v) = ones(&batch).next() else { break };
-            level = level.max(degree.get(v));
+            level = level.max(live_degree.get(v));
         }
+        let mut any_alive = 0;
         for (a, &b) in alive.iter_mut().zip(&batch) {
             *a &= !b;
+            any_alive |= *a;
         }
-        // Each live neighbour's degree drops by its number of neighbours in the batch (a live
-        // vertex's count includes every one of them: no underflow). Summed carry-save, one
-        // full adder per row, then subtracted at once: per vertex of the batch that is a few
-        // word operations per 64 vertices, where a subtraction of its own row was a borrow
-        // chain through most of the slices.
         for v in ones(&batch) {
             core[v] = level;
             order.push(v);
-            removed.add_and(graph.row(v), &alive);
         }
-        degree.subtract(&mut removed);
+        // Each live neighbour's degree drops by its number of neighbours in the batch (a live
+        // vertex's count includes every one of them: no underflow). Summed carry-save, about
+        // one full adder per row, then subtracted at once: per vertex of the batch that is a
+        // few word operations per 64 vertices, where a subtraction of its own row was a borrow
+        // chain through most of the slices. The batch that empties the graph has no one to
+        // tell.
+        if any_alive != 0 {
+            for v in ones(&batch) {
+                batch_neighbours.add_and(graph.row(v), &alive);
+            }
+            live_degree.subtract(&mut batch_neighbours);
+        }
     }
     (core, order)
 }
@@ -569,8 +577,9 @@ fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
     (order, colours)
 }
 
-/// True when the greedy colouring of `candidates` ([`colour`]) uses at least `target`
-/// colours. It stops as soon as that is settled: after a class `k` with `left` vertices still
+/// True when `candidates` is not empty and its greedy colouring ([`colour`]) uses at least
+/// `target` colours (an empty set is never a subproblem worth searching, even for target 0).
+/// It stops as soon as that is settled: after a class `k` with `left` vertices still
 /// uncoloured, at least `k` and at most `k + left` colours are used. On the 3DMatch FPFH set's
 /// bound checks, the last ~10 % of the vertices (often one per class) need not be coloured.
 fn colours_reach(graph: &BitGraph, candidates: &[u64], target: usize) -> bool {
@@ -690,10 +699,36 @@ mod tests {
     #[test]
     fn degeneracy_gives_exact_cores_and_a_peeling_order_across_word_edges_and_densities() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        for (n, density) in [(0, 0.5), (1, 0.5), (63, 0.1), (64, 0.9), (65, 0.5), (130, 0.3)] {
-            let graph = random_graph(&mut rng, n, density);
-            let (core, order) = degeneracy(&graph);
-            assert_eq!(core, core_by_definition(&graph), "n = {n}, density {density}");
+        let mut graphs: Vec<(String, BitGraph)> =
+            [(0, 0.5), (1, 0.5), (63, 0.1), (64, 0.9), (65, 0.5), (130, 0.3)]
+                .into_iter()
+                .map(|(n, density)| {
+                    (format!("n = {n}, density {density}"), random_graph(&mut rng, n, density))
+                })
+                .collect();
+        // Degrees that need every slice and fall to 0 at once: stars with 2^j leaves (one
+        // batch of leaves takes the centre's degree from 2^j to 0), a star whose leaves but one
+        // also form a clique (removing the last leaf borrows through every slice of the
+        // centre), and graphs without edges or with all of them.
+        for leaves in [63usize, 64, 128] {
+            let mut star = BitGraph::new(leaves + 1);
+            for leaf in 1..=leaves {
+                star.add_edge(0, leaf);
+            }
+            graphs.push((format!("star of {leaves}"), star.clone()));
+            for a in 2..=leaves {
+                for b in a + 1..=leaves {
+                    star.add_edge(a, b);
+                }
+            }
+            graphs.push((format!("star of {leaves} around a clique"), star));
+        }
+        graphs.push(("no edges, n = 128".into(), BitGraph::new(128)));
+        graphs.push(("complete, n = 65".into(), random_graph(&mut rng, 65, 1.0)));
+        for (name, graph) in &graphs {
+            let n = graph.len();
+            let (core, order) = degeneracy(graph);
+            assert_eq!(core, core_by_definition(graph), "{name}");
             let mut sorted = order.clone();
             sorted.sort_unstable();
             assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "a permutation");
@@ -701,7 +736,7 @@ mod tests {
             // the core numbers never fall along it.
             for (k, &v) in order.iter().enumerate() {
                 let later = order[k + 1..].iter().filter(|&&u| graph.has_edge(u, v)).count();
-                assert!(later <= core[v], "n = {n}, density {density}, vertex {v}");
+                assert!(later <= core[v], "{name}, vertex {v}");
                 if k > 0 {
                     assert!(core[order[k - 1]] <= core[v]);
                 }
