@@ -269,20 +269,20 @@ fn degeneracy_from(graph: &BitGraph, degrees: &[usize]) -> (Vec<usize>, Vec<usiz
             *a &= !b;
             any_alive |= *a;
         }
-        for v in ones(&batch) {
-            core[v] = level;
-            order.push(v);
-        }
         // Each live neighbour's degree drops by its number of neighbours in the batch (a live
         // vertex's count includes every one of them: no underflow). Summed carry-save, about
         // one full adder per row, then subtracted at once: per vertex of the batch that is a
         // few word operations per 64 vertices, where a subtraction of its own row was a borrow
         // chain through most of the slices. The batch that empties the graph has no one to
         // tell.
-        if any_alive != 0 {
-            for v in ones(&batch) {
+        for v in ones(&batch) {
+            core[v] = level;
+            order.push(v);
+            if any_alive != 0 {
                 batch_neighbours.add_and(graph.row(v), &alive);
             }
+        }
+        if any_alive != 0 {
             live_degree.subtract(&mut batch_neighbours);
         }
     }
