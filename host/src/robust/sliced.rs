@@ -29,11 +29,14 @@ impl SlicedCounts {
         let words = counts.len().div_ceil(64);
         let slices = bit_length(counts.iter().copied().max().unwrap_or(0));
         let mut bits = vec![0u64; slices * words];
-        for (p, &count) in counts.iter().enumerate() {
+        // Word by word and without a branch: a test per bit mispredicted half the time on
+        // degrees (2.7 % of the 3DMatch set's exact clique in perf samples).
+        for (w, group) in counts.chunks(64).enumerate() {
             for b in 0..slices {
-                if count >> b & 1 == 1 {
-                    bits[b * words + p / 64] |= 1 << (p % 64);
-                }
+                bits[b * words + w] = group
+                    .iter()
+                    .enumerate()
+                    .fold(0, |word, (i, &count)| word | ((count >> b & 1) as u64) << i);
             }
         }
         Self { words, slices, bits }
