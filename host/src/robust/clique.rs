@@ -568,6 +568,7 @@ fn colour(graph: &BitGraph, candidates: &[u64]) -> (Vec<usize>, Vec<usize>) {
     colour_classes(
         graph,
         candidates,
+        size,
         |v, colour| {
             order.push(v);
             colours.push(colour);
@@ -586,6 +587,7 @@ fn colours_reach(graph: &BitGraph, candidates: &[u64], target: usize) -> bool {
     colour_classes(
         graph,
         candidates,
+        count(candidates),
         |_, _| {},
         |colours, left| {
             if colours >= target && colours > 0 {
@@ -600,7 +602,8 @@ fn colours_reach(graph: &BitGraph, candidates: &[u64], target: usize) -> bool {
     .unwrap_or(false)
 }
 
-/// The greedy colouring behind [`colour`]: `take(v, colour)` for each vertex in colour order;
+/// The greedy colouring behind [`colour`] of `candidates`, which hold `size` vertices (the
+/// caller counted them): `take(v, colour)` for each vertex in colour order;
 /// `settled(colours, left)` before each class and at the end (with the classes so far and the
 /// vertices still uncoloured) ends it early with its answer. `None` when it ran to the end
 /// unsettled.
@@ -611,11 +614,13 @@ fn colours_reach(graph: &BitGraph, candidates: &[u64], target: usize) -> bool {
 fn colour_classes(
     graph: &BitGraph,
     candidates: &[u64],
+    size: usize,
     mut take: impl FnMut(usize, usize),
     mut settled: impl FnMut(usize, usize) -> Option<bool>,
 ) -> Option<bool> {
     let mut uncoloured = candidates.to_vec();
-    let mut left = count(&uncoloured);
+    debug_assert_eq!(size, count(candidates), "the vertex count of the candidates");
+    let mut left = size;
     let mut open = vec![0u64; uncoloured.len()];
     // Uncoloured vertices lie in words first_word..end only: the scans, copies and row
     // subtractions stop at `end`, which falls as the sparse tail (coloured early) empties
