@@ -222,12 +222,31 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    retain_freed_memory();
     match run() {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
+    }
+}
+
+/// Makes glibc's malloc keep the memory this process frees, for its next allocations.
+///
+/// By default glibc gives large blocks (from 128 KiB, raised to the largest block freed so far)
+/// and the heap's free top back to the kernel, so the next block of that size is mapped again
+/// and every one of its pages faults on first use: about 1.5 ms for the 4 MB bit matrix that
+/// the exact maximum clique renumbers on the real 3DMatch set, a tenth of the whole clique.
+/// Blocks up to 32 MiB now come from the heap, and up to 256 MiB of free heap top stays mapped.
+/// The peak of live memory is the same; what is kept is what an earlier step already used.
+fn retain_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `mallopt` only sets two of the allocator's parameters, with values in their
+    // documented ranges; it touches no memory of ours. A refusal (return 0) leaves the default.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
     }
 }
 
