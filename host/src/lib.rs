@@ -1,7 +1,8 @@
 //! `sgreg-host`: everything around the core that needs `std` — metrics, the demo and, as the
 //! project grows, readers, benchmarks, training and the dense pipeline. The host calls the core;
 //! it never re-implements it.
-#![forbid(unsafe_code)]
+// One `unsafe` block: the call into AVX-512 code after the CPU check (`robust::transpose`).
+#![deny(unsafe_code)]
 
 pub mod bench;
 pub mod corr_bench;

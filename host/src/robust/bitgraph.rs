@@ -1,7 +1,7 @@
 //! A dense undirected graph as one bitset row per vertex: `n²/8` bytes (500 KB at n = 2000),
 //! O(n/64) neighbourhood intersections — what branch-and-bound max clique needs.
 
-use wide::u64x2;
+use super::transpose::Transposer;
 
 /// Undirected graph on vertices `0..n`, adjacency as bit rows.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -95,6 +95,7 @@ impl BitGraph {
             kept_word[v / 64] = true;
         }
         let mut block = [0u64; 64];
+        let transposer = Transposer::new();
         // Eight old words (one cache line per row) at a time, so the rows read and the rows
         // written stay in cache while every group of 64 new rows passes over them.
         for first_word in (0..self.words).step_by(8) {
@@ -115,7 +116,7 @@ impl BitGraph {
                     }
                     // After this, bit r of block[c] says whether new vertex 64·bi + r and old
                     // vertex 64·bj + c are adjacent.
-                    transpose64(&mut block);
+                    transposer.apply(&mut block);
                     for (&b, &k) in block.iter().zip(&position[bj * 64..]) {
                         if b != 0 && k != usize::MAX {
                             sub.bits[k * sub.words + bi] = b;
@@ -125,47 +126,6 @@ impl BitGraph {
             }
         }
         sub
-    }
-}
-
-/// Transposes a 64 × 64 bit matrix in place: bit `c` of `a[r]` becomes bit `r` of `a[c]`.
-/// Recursive block swaps (halves, quarters, … single bits). Vector `k` holds rows `k` and
-/// `k + 32`, so the halves' swap is done in scalars while loading, and each later round swaps
-/// whole two-lane vectors (`wide`) with constant shifts and no lane shuffles. Over pairs of
-/// adjacent rows instead, every round shuffled lanes: 107–173 ns a transpose against 73 ns
-/// (1 M dependent transposes on this machine), and the exact clique of the 3DMatch set took
-/// 166 M instructions against 151 M.
-pub(crate) fn transpose64(a: &mut [u64; 64]) {
-    let mut v = [u64x2::ZERO; 32];
-    for (k, lanes) in v.iter_mut().enumerate() {
-        let (x, y) = (a[k], a[k + 32]);
-        let t = ((x >> 32) ^ y) & 0x0000_0000_FFFF_FFFF;
-        *lanes = u64x2::from_array([x ^ (t << 32), y ^ t]);
-    }
-    swap_round::<16>(&mut v, 0x0000_FFFF_0000_FFFF);
-    swap_round::<8>(&mut v, 0x00FF_00FF_00FF_00FF);
-    swap_round::<4>(&mut v, 0x0F0F_0F0F_0F0F_0F0F);
-    swap_round::<2>(&mut v, 0x3333_3333_3333_3333);
-    swap_round::<1>(&mut v, 0x5555_5555_5555_5555);
-    for (k, lanes) in v.iter().enumerate() {
-        [a[k], a[k + 32]] = lanes.to_array();
-    }
-}
-
-/// One round of [`transpose64`]: for each vector `k` with bit `J` of `k` clear, swaps the bits
-/// of its rows at positions with bit `J` set with those of vector `k + J`'s rows at positions
-/// with bit `J` clear. The 16 pairs are enumerated without a test, so the compiler unrolls the
-/// round.
-#[inline(always)]
-fn swap_round<const J: u32>(v: &mut [u64x2; 32], mask: u64) {
-    let mask = u64x2::splat(mask);
-    let step = J as usize;
-    for i in 0..16 {
-        let k = (i / step) * 2 * step + i % step;
-        let (x, y) = (v[k], v[k + step]);
-        let t = ((x >> J) ^ y) & mask;
-        v[k + step] = y ^ t;
-        v[k] = x ^ (t << J);
     }
 }
 
@@ -191,23 +151,6 @@ mod tests {
     fn next(state: &mut u64) -> u64 {
         *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         *state >> 11
-    }
-
-    #[test]
-    fn transpose_matches_the_definition() {
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut a = [0u64; 64];
-        for w in &mut a {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            *w = state;
-        }
-        let mut t = a;
-        transpose64(&mut t);
-        for (r, row) in a.iter().enumerate() {
-            for (c, column) in t.iter().enumerate() {
-                assert_eq!((row >> c) & 1, (column >> r) & 1, "({r}, {c})");
-            }
-        }
     }
 
     #[test]

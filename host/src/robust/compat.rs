@@ -10,7 +10,8 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 use wide::f32x8;
 
-use super::bitgraph::{BitGraph, transpose64};
+use super::bitgraph::BitGraph;
+use super::transpose::Transposer;
 
 /// Builds the compatibility graph. Rows are computed independently (in parallel when
 /// `parallel`), so the graph is the same bit for bit on any thread count.
@@ -139,6 +140,7 @@ fn mirror_upper(graph: &mut BitGraph) {
     let (n, words) = (graph.len(), graph.words());
     let bits = graph.bits_mut();
     let mut block = [0u64; 64];
+    let transposer = Transposer::new();
     for bi in 0..words {
         let rows = (n - bi * 64).min(64);
         for bj in bi..words {
@@ -147,7 +149,7 @@ fn mirror_upper(graph: &mut BitGraph) {
             for (r, b) in block.iter_mut().enumerate().take(rows) {
                 *b = bits[(bi * 64 + r) * words + bj];
             }
-            transpose64(&mut block);
+            transposer.apply(&mut block);
             let cols = (n - bj * 64).min(64);
             for (c, &b) in block.iter().enumerate().take(cols) {
                 bits[(bj * 64 + c) * words + bi] |= b;

@@ -11,6 +11,7 @@ pub mod normal;
 mod sliced;
 pub mod synthetic;
 pub mod thinning;
+mod transpose;
 pub mod verify;
 
 pub use bitgraph::BitGraph;
