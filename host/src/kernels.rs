@@ -8,7 +8,7 @@
 //! the same bits; a test below compares the two on seeded inputs.
 //!
 //! Written here with `pulp` (the crate that guards the feature detection and the call into
-//! code compiled for more features) because this crate forbids `unsafe`.
+//! code compiled for more features), which keeps `unsafe` out of this crate's code.
 
 use sgreg_core::encode::kernels::{Kernels, PORTABLE, active, install};
 

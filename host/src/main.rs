@@ -1,4 +1,6 @@
 //! `sgreg`: register two semantic scene graphs.
+// One `unsafe` block: the allocator setting of `retain_freed_memory`.
+#![deny(unsafe_code)]
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -240,10 +242,13 @@ fn main() -> ExitCode {
 /// the exact maximum clique renumbers on the real 3DMatch set, a tenth of the whole clique.
 /// Blocks up to 32 MiB now come from the heap, and up to 256 MiB of free heap top stays mapped.
 /// The peak of live memory is the same; what is kept is what an earlier step already used.
+/// (64-bit glibc only: elsewhere the mmap threshold's ceiling is 512 KiB.)
 fn retain_freed_memory() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[cfg(all(target_os = "linux", target_env = "gnu", target_pointer_width = "64"))]
     // SAFETY: `mallopt` only sets two of the allocator's parameters, with values in their
-    // documented ranges; it touches no memory of ours. A refusal (return 0) leaves the default.
+    // documented ranges on 64-bit glibc; it touches no memory of ours. A refusal (return 0)
+    // leaves the default.
+    #[allow(unsafe_code)]
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);

@@ -1,6 +1,8 @@
 //! Heap memory of the robust solve at N = 2000 (issue: under 16 MB). A test binary of its own:
 //! dhat's allocator counts every allocation of the process, so nothing else may run beside it.
 
+use std::io::Write;
+
 use sgreg_core::pose::Model;
 use sgreg_host::corr_bench::{CorrBenchConfig, list_sets, run_set};
 use sgreg_host::robust::synthetic::corr_set;
@@ -22,8 +24,10 @@ fn the_solve_at_2000_correspondences_stays_under_16_mb() {
         for se3 in [false, true] {
             let bytes = heap_peak(|| {
                 let (src, reference, _) = corr_set(21, 2000, inliers, decoys, se3);
+                // Single thread, as the issue measures (rayon's pool would count too).
                 let config = HybridConfig {
                     model: if se3 { Model::Se3 } else { Model::FourDof },
+                    parallel: false,
                     ..HybridConfig::default()
                 };
                 solve(&src, &reference, &config).expect("the synthetic set solves");
@@ -54,7 +58,14 @@ fn the_solve_at_2000_correspondences_stays_under_16_mb() {
                 peaks.push((name.unwrap_or_default(), bytes));
             }
         }
-        None => eprintln!("SGREG_DATA is not set: only the synthetic N = 2000 sets were measured"),
+        None => {
+            assert!(std::env::var_os("CI").is_none(), "CI must set SGREG_DATA");
+            // Straight to stderr: the test harness hides `eprintln!` of a passing test.
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED in part: SGREG_DATA is not set; only the synthetic N = 2000 sets ran"
+            );
+        }
     }
     for (name, bytes) in &peaks {
         eprintln!("{name}: heap peak {:.2} MB", *bytes as f64 / 1e6);

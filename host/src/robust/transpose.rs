@@ -56,7 +56,7 @@ impl Transposer {
 /// adjacent rows instead, every round shuffled lanes: 107–173 ns a transpose against 73 ns
 /// (1 M dependent transposes on this machine), and the exact clique of the 3DMatch set took
 /// 166 M instructions against 151 M.
-pub(crate) fn transpose64(a: &mut [u64; 64]) {
+fn transpose64(a: &mut [u64; 64]) {
     let mut v = [u64x2::ZERO; 32];
     for (k, lanes) in v.iter_mut().enumerate() {
         let (x, y) = (a[k], a[k + 32]);
@@ -102,6 +102,7 @@ mod avx512 {
     pub(super) struct Token(());
 
     impl Token {
+        /// A token when this CPU (and its OS, for the 512-bit registers) runs the AVX-512 code.
         pub(super) fn detect() -> Option<Self> {
             let has = std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512bw")
@@ -110,6 +111,7 @@ mod avx512 {
             has.then_some(Self(()))
         }
 
+        /// Transposes `a` in place with the AVX-512 code.
         pub(super) fn transpose(self, a: &mut [u64; 64]) {
             #[allow(unsafe_code)]
             // SAFETY: a `Token` exists only when `detect` found every feature that
@@ -215,18 +217,30 @@ mod tests {
     fn the_fastest_transpose_gives_the_portable_bits() {
         let transposer = Transposer::new();
         if !transposer.is_avx512() {
-            eprintln!("this CPU lacks AVX-512 VBMI or GFNI: only the portable transpose runs");
+            // Straight to stderr: the test harness hides `eprintln!` of a passing test.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED in part: this CPU lacks AVX-512 VBMI or GFNI, only the portable transpose ran"
+            );
         }
         let mut state = 3u64;
         for round in 0..200 {
             let mut a = random_matrix(&mut state);
-            // Sparse and one-sided matrices too.
-            if round % 3 == 1 {
-                for (r, w) in a.iter_mut().enumerate() {
-                    *w &= *w >> (r % 7);
+            // Sparse, one-sided and single-bit-per-row matrices too.
+            match round % 4 {
+                1 => {
+                    for (r, w) in a.iter_mut().enumerate() {
+                        *w &= *w >> (r % 7 + 1);
+                    }
                 }
-            } else if round % 3 == 2 {
-                a[..32].fill(0);
+                2 => a[..32].fill(0),
+                3 => {
+                    for (r, w) in a.iter_mut().enumerate() {
+                        *w = 1 << ((r * 7 + round) % 64);
+                    }
+                }
+                _ => {}
             }
             let (mut fast, mut portable) = (a, a);
             transposer.apply(&mut fast);
