@@ -191,19 +191,16 @@ mod avx512 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
-    fn random_matrix(state: &mut u64) -> [u64; 64] {
-        let mut a = [0u64; 64];
-        for w in &mut a {
-            *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            *w = *state;
-        }
-        a
+    fn random_matrix(rng: &mut ChaCha8Rng) -> [u64; 64] {
+        std::array::from_fn(|_| rng.random())
     }
 
     #[test]
     fn transpose_matches_the_definition() {
-        let a = random_matrix(&mut 0x9E37_79B9_7F4A_7C15u64);
+        let a = random_matrix(&mut ChaCha8Rng::seed_from_u64(1));
         let mut t = a;
         transpose64(&mut t);
         for (r, row) in a.iter().enumerate() {
@@ -224,9 +221,9 @@ mod tests {
                 "SKIPPED in part: this CPU lacks AVX-512 VBMI or GFNI, only the portable transpose ran"
             );
         }
-        let mut state = 3u64;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
         for round in 0..200 {
-            let mut a = random_matrix(&mut state);
+            let mut a = random_matrix(&mut rng);
             // Sparse, one-sided and single-bit-per-row matrices too.
             match round % 4 {
                 1 => {
