@@ -1,6 +1,7 @@
 //! A dense undirected graph as one bitset row per vertex: `n²/8` bytes (500 KB at n = 2000),
 //! O(n/64) neighbourhood intersections — what branch-and-bound max clique needs.
 
+use super::packed::Packer;
 use super::transpose::Transposer;
 
 /// Undirected graph on vertices `0..n`, adjacency as bit rows.
@@ -82,8 +83,24 @@ impl BitGraph {
     /// symmetric): about a thousand word operations per block instead of one write per edge.
     /// (One write per kept edge cost more even for a subproblem of 856 of 5,678 vertices:
     /// 191 M against 153 M instructions for the whole exact clique of the 3DMatch set.)
+    ///
+    /// Vertices in index order (a subproblem's members, before renumbering) are packed
+    /// instead, one bit extract per row word, on CPUs where that is fast ([`Packer`]): the same
+    /// bits. The 3DMatch FPFH set's deferred union (1,366 of 5,678 vertices) took 0.28–0.41 ms
+    /// packed against 0.48–0.64 ms by transposes (medians of 10 calls, interleaved runs).
     pub fn induced(&self, vertices: &[usize]) -> Self {
         let vertices: Vec<usize> = vertices.iter().copied().filter(|&v| v < self.n).collect();
+        if vertices.windows(2).all(|p| p[0] < p[1])
+            && let Some(packer) = Packer::detect()
+        {
+            return packer.induced_in_order(self, &vertices);
+        }
+        self.induced_by_transposes(&vertices)
+    }
+
+    /// [`Self::induced`] by 64 × 64 bit transposes, for `vertices` in any order (distinct
+    /// vertices of the graph).
+    pub(crate) fn induced_by_transposes(&self, vertices: &[usize]) -> Self {
         let mut sub = Self::new(vertices.len());
         let mut position = vec![usize::MAX; self.n];
         for (i, &v) in vertices.iter().enumerate() {
@@ -91,7 +108,7 @@ impl BitGraph {
         }
         // Old column words that hold at least one kept vertex.
         let mut kept_word = vec![false; self.words];
-        for &v in &vertices {
+        for &v in vertices {
             kept_word[v / 64] = true;
         }
         let mut block = [0u64; 64];
@@ -171,11 +188,16 @@ mod tests {
             for i in (1..members.len()).rev() {
                 members.swap(i, (next(&mut state) % (i as u64 + 1)) as usize);
             }
-            let sub = graph.induced(&members);
-            assert_eq!(sub.len(), members.len());
-            for (i, &a) in members.iter().enumerate() {
-                for (j, &b) in members.iter().enumerate() {
-                    assert_eq!(sub.has_edge(i, j), graph.has_edge(a, b), "n {n}, ({i}, {j})");
+            // Shuffled (transposes), and ascending (packed where the CPU packs fast).
+            let mut ascending = members.clone();
+            ascending.sort_unstable();
+            for members in [members, ascending] {
+                let sub = graph.induced(&members);
+                assert_eq!(sub.len(), members.len());
+                for (i, &a) in members.iter().enumerate() {
+                    for (j, &b) in members.iter().enumerate() {
+                        assert_eq!(sub.has_edge(i, j), graph.has_edge(a, b), "n {n}, ({i}, {j})");
+                    }
                 }
             }
         }

@@ -8,6 +8,7 @@ pub mod compat;
 pub mod grid;
 pub mod hybrid;
 pub mod normal;
+mod packed;
 mod sliced;
 pub mod synthetic;
 pub mod thinning;

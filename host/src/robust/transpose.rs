@@ -6,8 +6,8 @@
 //! [`transpose64`] otherwise. Both give the same bits (a test compares them). The host still
 //! targets x86-64-v2: the wider code is chosen at run time. It is written by hand because no
 //! crate offers a bit-matrix transpose, and pulp (the crate behind `crate::kernels`) wraps no
-//! VBMI or GFNI instruction; calling the AVX-512 function after the CPU check is this crate's one
-//! `unsafe` block.
+//! VBMI or GFNI instruction; calling the AVX-512 function after the CPU check is one of this
+//! crate's two `unsafe` blocks (the other is in `super::packed`).
 
 use wide::u64x2;
 
