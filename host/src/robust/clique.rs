@@ -641,7 +641,17 @@ fn colour_classes(
             end -= 1;
         }
         let open = &mut open[..end];
-        open[first_word..].copy_from_slice(&uncoloured[first_word..end]);
+        // The class's first vertex is the first uncoloured one: it is taken, and the open
+        // set made from the uncoloured vertices without its neighbours, in one pass.
+        let w = first_word;
+        let bit = uncoloured[w].trailing_zeros() as usize;
+        let v = w * 64 + bit;
+        take(v, colour);
+        uncoloured[w] &= !(1 << bit);
+        left -= 1;
+        for ((o, &u), &r) in open[w..].iter_mut().zip(&uncoloured[w..end]).zip(&graph.row(v)[w..]) {
+            *o = u & !r;
+        }
         let mut w = first_word;
         while w < end {
             if open[w] == 0 {
