@@ -1,8 +1,9 @@
 //! `sgreg-host`: everything around the core that needs `std` — metrics, the demo and, as the
 //! project grows, readers, benchmarks, training and the dense pipeline. The host calls the core;
 //! it never re-implements it.
-// Two `unsafe` blocks, each a call into code compiled for wider instructions after the CPU
-// check: AVX-512 transposes (`robust::transpose`) and BMI2 bit packing (`robust::packed`).
+// Two `unsafe` blocks, each a call into code compiled for extra instruction-set features after
+// the CPU check: AVX-512 transposes (`robust::transpose`) and BMI2 bit packing
+// (`robust::packed`).
 #![deny(unsafe_code)]
 
 pub mod bench;

@@ -72,6 +72,20 @@ impl BitGraph {
         (0..self.n).map(|v| self.degree(v)).sum::<usize>() / 2
     }
 
+    /// A graph on `n` vertices with each edge drawn with probability `density` (tests).
+    #[cfg(test)]
+    pub(crate) fn random(rng: &mut impl rand::Rng, n: usize, density: f64) -> Self {
+        let mut graph = Self::new(n);
+        for a in 0..n {
+            for b in a + 1..n {
+                if rng.random::<f64>() < density {
+                    graph.add_edge(a, b);
+                }
+            }
+        }
+        graph
+    }
+
     /// Bytes of adjacency storage.
     pub fn bytes(&self) -> usize {
         self.bits.len() * 8
@@ -85,9 +99,10 @@ impl BitGraph {
     /// 191 M against 153 M instructions for the whole exact clique of the 3DMatch set.)
     ///
     /// Vertices in index order (a subproblem's members, before renumbering) are packed
-    /// instead, one bit extract per row word, on CPUs where that is fast ([`Packer`]): the same
-    /// bits. The 3DMatch FPFH set's deferred union (1,366 of 5,678 vertices) took 0.28–0.41 ms
-    /// packed against 0.48–0.64 ms by transposes (medians of 10 calls, interleaved runs).
+    /// instead, one bit extract per row word, on CPUs where that is fast (`robust::packed`):
+    /// the same bits. The 3DMatch FPFH set's deferred union (1,366 of 5,678 vertices) took
+    /// 0.28–0.41 ms packed against 0.48–0.64 ms by transposes (medians of 10 calls,
+    /// interleaved runs).
     pub fn induced(&self, vertices: &[usize]) -> Self {
         let vertices: Vec<usize> = vertices.iter().copied().filter(|&v| v < self.n).collect();
         if vertices.windows(2).all(|p| p[0] < p[1])

@@ -622,8 +622,8 @@ fn colour_classes(
     debug_assert_eq!(size, count(candidates), "the vertex count of the candidates");
     let mut left = size;
     let mut open = vec![0u64; uncoloured.len()];
-    // Uncoloured vertices lie in words first_word..end only: the scans, copies and row
-    // subtractions stop at `end`, which falls as the sparse tail (coloured early) empties
+    // Uncoloured vertices lie in words first_word..end only: the scans, the open sets and the
+    // row subtractions stop at `end`, which falls as the sparse tail (coloured early) empties
     // (43.6 M instructions of colouring against 45.3 M for the 3DMatch set's exact clique).
     let (mut colour, mut first_word, mut end) = (0, 0, uncoloured.len());
     loop {
@@ -681,19 +681,6 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    /// A graph on `n` vertices with each edge drawn with probability `density`.
-    fn random_graph(rng: &mut impl Rng, n: usize, density: f64) -> BitGraph {
-        let mut graph = BitGraph::new(n);
-        for a in 0..n {
-            for b in a + 1..n {
-                if rng.random::<f64>() < density {
-                    graph.add_edge(a, b);
-                }
-            }
-        }
-        graph
-    }
-
     /// Core numbers by definition: repeatedly remove a live vertex of least live degree; a
     /// vertex's core number is the largest such degree so far.
     fn core_by_definition(graph: &BitGraph) -> Vec<usize> {
@@ -718,7 +705,7 @@ mod tests {
             [(0, 0.5), (1, 0.5), (63, 0.1), (64, 0.9), (65, 0.5), (130, 0.3)]
                 .into_iter()
                 .map(|(n, density)| {
-                    (format!("n = {n}, density {density}"), random_graph(&mut rng, n, density))
+                    (format!("n = {n}, density {density}"), BitGraph::random(&mut rng, n, density))
                 })
                 .collect();
         // Degrees that need every slice and fall to 0 at once: stars with 2^j leaves (one
@@ -739,7 +726,7 @@ mod tests {
             graphs.push((format!("star of {leaves} around a clique"), star));
         }
         graphs.push(("no edges, n = 128".into(), BitGraph::new(128)));
-        graphs.push(("complete, n = 65".into(), random_graph(&mut rng, 65, 1.0)));
+        graphs.push(("complete, n = 65".into(), BitGraph::random(&mut rng, 65, 1.0)));
         for (name, graph) in &graphs {
             let n = graph.len();
             let (core, order) = degeneracy(graph);
@@ -763,7 +750,7 @@ mod tests {
     fn colours_reach_agrees_with_the_whole_colouring_for_every_target() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
         for (n, density) in [(0, 0.5), (1, 0.5), (40, 0.1), (70, 0.5), (130, 0.9), (200, 0.97)] {
-            let graph = random_graph(&mut rng, n, density);
+            let graph = BitGraph::random(&mut rng, n, density);
             // Every vertex, and a random half.
             let every = full_set(n);
             let half: Vec<u64> = every.iter().map(|&w| w & rng.random::<u64>()).collect();
@@ -798,7 +785,7 @@ mod tests {
     fn k_core_is_the_vertices_of_core_number_at_least_k_for_every_k() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for (n, density) in [(0, 0.5), (1, 0.5), (40, 0.2), (70, 0.6), (70, 0.97)] {
-            let graph = random_graph(&mut rng, n, density);
+            let graph = BitGraph::random(&mut rng, n, density);
             let core = core_by_definition(&graph);
             let degree = graph.degrees();
             // Up to past the largest core, where the core is empty (and the peeling stops early).
