@@ -179,30 +179,18 @@ pub fn ones(bits: &[u64]) -> impl Iterator<Item = usize> + '_ {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn next(state: &mut u64) -> u64 {
-        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        *state >> 11
-    }
+    use rand::seq::SliceRandom;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     #[test]
     fn induced_matches_the_definition_across_word_edges() {
-        let mut state = 7u64;
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
         for n in [1usize, 5, 63, 64, 65, 130, 300] {
-            let mut graph = BitGraph::new(n);
-            for a in 0..n {
-                for b in a + 1..n {
-                    if next(&mut state).is_multiple_of(3) {
-                        graph.add_edge(a, b);
-                    }
-                }
-            }
+            let graph = BitGraph::random(&mut rng, n, 1.0 / 3.0);
             // A shuffled subset (every other vertex kept at random), in a random order.
-            let mut members: Vec<usize> =
-                (0..n).filter(|_| next(&mut state).is_multiple_of(2)).collect();
-            for i in (1..members.len()).rev() {
-                members.swap(i, (next(&mut state) % (i as u64 + 1)) as usize);
-            }
+            let mut members: Vec<usize> = (0..n).filter(|_| rng.random::<bool>()).collect();
+            members.shuffle(&mut rng);
             // Shuffled (transposes), and ascending (packed where the CPU packs fast).
             let mut ascending = members.clone();
             ascending.sort_unstable();
