@@ -3,17 +3,23 @@
 //! Per set: the hybrid solve (its path, time and error against the ground truth); and, for the
 //! report, the compatibility graph and exact maximum clique at the first pyramid level, timed
 //! on their own (on the GNC path the solve does not need them, and `total_ms` excludes them).
+//!
+//! With `repeats` > 1 every set is solved that many times: each time is the median run's, and
+//! every run must give the same answer (transform, path, inliers, cliques) or the set fails as
+//! non-deterministic. The median is less at the mercy of a busy machine than a single run.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use sgreg_core::pose::Model;
 
 use crate::io::read_corr_set;
 use crate::metrics::{is_success, rre_deg, rte_m, to_f64};
 use crate::pipeline::ms;
-use crate::robust::{HybridConfig, SolvePath, compatibility_graph, max_clique, solve};
+use crate::robust::{
+    HybridConfig, HybridResult, SolvePath, Timing, compatibility_graph, max_clique, solve,
+};
 
 /// One row of the report.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,6 +61,29 @@ pub struct CorrBenchConfig {
     pub levels: Vec<f32>,
     /// Use rayon for graphs.
     pub parallel: bool,
+    /// Runs per set (at least one); times are the median run's.
+    pub repeats: usize,
+}
+
+impl CorrBenchConfig {
+    /// One pyramid level at `noise_bound` metres, single thread, one run per set.
+    pub fn single(noise_bound: f32) -> Self {
+        Self { noise_bound, levels: vec![1.0], parallel: false, repeats: 1 }
+    }
+}
+
+/// The times of one run of a set, ms.
+struct Run {
+    graph_ms: f64,
+    clique_ms: f64,
+    gnc_ms: f64,
+    total_ms: f64,
+}
+
+/// The median of `values` (the middle one; the lower middle for an even count).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values.get(values.len().saturating_sub(1) / 2).copied().unwrap_or(0.0)
 }
 
 /// The `*.txt` sets of `dir`, sorted by name.
@@ -68,7 +97,7 @@ pub fn list_sets(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// Runs one set.
+/// Runs one set `config.repeats` times (at least once).
 pub fn run_set(path: &Path, config: &CorrBenchConfig) -> Result<CorrResult> {
     let set = read_corr_set(path)?;
     let model = if set.kind == "4dof" { Model::FourDof } else { Model::Se3 };
@@ -80,16 +109,45 @@ pub fn run_set(path: &Path, config: &CorrBenchConfig) -> Result<CorrResult> {
         parallel: config.parallel,
         ..HybridConfig::default()
     };
-    let result = solve(&set.src, &set.reference, &hybrid)
-        .with_context(|| format!("solving {}", path.display()))?;
-
-    let t_graph = Instant::now();
-    let graph =
-        compatibility_graph(&set.src, &set.reference, 2.0 * config.noise_bound, config.parallel);
-    let graph_ms = ms(t_graph);
-    let t_clique = Instant::now();
-    let clique = max_clique(&graph, &[], hybrid.node_limit);
-    let clique_ms = ms(t_clique);
+    let mut runs = Vec::new();
+    let mut first = None;
+    for run in 0..config.repeats.max(1) {
+        let result = solve(&set.src, &set.reference, &hybrid)
+            .with_context(|| format!("solving {}", path.display()))?;
+        let t_graph = Instant::now();
+        let graph = compatibility_graph(
+            &set.src,
+            &set.reference,
+            2.0 * config.noise_bound,
+            config.parallel,
+        );
+        let graph_ms = ms(t_graph);
+        let t_clique = Instant::now();
+        let clique = max_clique(&graph, &[], hybrid.node_limit);
+        let clique_ms = ms(t_clique);
+        let timing = result.timing;
+        // What the run answered: the Debug text of the result without its times, and of the
+        // clique (equal text, equal bits: Debug prints each float's shortest exact form).
+        let answer = format!(
+            "{:?} {:?}",
+            HybridResult { timing: Timing::default(), ..result.clone() },
+            clique
+        );
+        if let Some((_, _, ref expected)) = first {
+            if &answer != expected {
+                bail!(
+                    "{}: run {} gave another answer than run 1 (not deterministic)",
+                    path.display(),
+                    run + 1
+                );
+            }
+        } else {
+            first = Some((result, clique, answer));
+        }
+        runs.push(Run { graph_ms, clique_ms, gnc_ms: timing.gnc_ms, total_ms: timing.total_ms });
+    }
+    let Some((result, clique, _)) = first else { bail!("{}: no run", path.display()) };
+    let median_of = |f: fn(&Run) -> f64| median(runs.iter().map(f).collect());
 
     let estimate = to_f64(&result.transform);
     let (rre, rte) = (rre_deg(&estimate, &set.t_ref_src), rte_m(&estimate, &set.t_ref_src));
@@ -103,10 +161,10 @@ pub fn run_set(path: &Path, config: &CorrBenchConfig) -> Result<CorrResult> {
         },
         clique_size: clique.vertices.len(),
         exact: clique.exact && result.exact,
-        graph_ms,
-        clique_ms,
-        gnc_ms: result.timing.gnc_ms,
-        total_ms: result.timing.total_ms,
+        graph_ms: median_of(|r| r.graph_ms),
+        clique_ms: median_of(|r| r.clique_ms),
+        gnc_ms: median_of(|r| r.gnc_ms),
+        total_ms: median_of(|r| r.total_ms),
         rre_deg: rre,
         rte_m: rte,
         success: is_success(rre, rte),
@@ -168,4 +226,17 @@ pub fn render(results: &[CorrResult]) -> String {
         results.iter().all(|r| r.exact)
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_is_the_middle_value_and_the_lower_middle_for_even_counts() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), 2.0);
+        assert_eq!(median(vec![5.5]), 5.5);
+        assert_eq!(median(Vec::new()), 0.0);
+    }
 }

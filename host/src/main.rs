@@ -111,6 +111,9 @@ enum Command {
     /// graph / clique / GNC / total milliseconds, RRE, RTE and success (RRE < 5°, RTE < 0.2 m).
     /// Graph and clique are always built and timed for the report; total_ms is the hybrid solve
     /// as it runs (it skips them on the gnc path). Single thread unless --threads says otherwise.
+    /// With --repeat R each set is solved R times: the times are the median run's, and a set
+    /// whose runs give different answers fails (the solve is meant to be bit for bit
+    /// deterministic).
     CorrBench {
         /// Folder of sets (format: corr-sets/README.md of the shared data).
         dir: PathBuf,
@@ -126,6 +129,9 @@ enum Command {
         /// Build graphs on this many threads.
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// Solve each set this many times; report the median run's times.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        repeat: u32,
         /// Also write the rows as JSON to this file ("-" for standard output only).
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -448,7 +454,15 @@ fn run() -> Result<ExitCode> {
             write_viz(&viz, &input)?;
             Ok(if registration.accepted() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
-        Command::CorrBench { dir, noise_bound, real_noise_bound, levels, threads, json } => {
+        Command::CorrBench {
+            dir,
+            noise_bound,
+            real_noise_bound,
+            levels,
+            threads,
+            repeat,
+            json,
+        } => {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
             let files = sgreg_host::corr_bench::list_sets(&dir)?;
             let bar = indicatif::ProgressBar::new(files.len() as u64);
@@ -461,13 +475,20 @@ fn run() -> Result<ExitCode> {
                     noise_bound: bound,
                     levels: levels.clone(),
                     parallel: threads > 1,
+                    repeats: repeat as usize,
                 };
                 results.push(pool.install(|| sgreg_host::corr_bench::run_set(file, &config))?);
                 bar.inc(1);
             }
             bar.finish_and_clear();
             let rows = sgreg_host::corr_bench::to_json(&results);
-            emit(&sgreg_host::corr_bench::render(&results), &rows, json.as_deref())?;
+            let mut text = sgreg_host::corr_bench::render(&results);
+            if repeat > 1 {
+                text.push_str(&format!(
+                    "times are each set's median of {repeat} runs; every run gave the same answer\n"
+                ));
+            }
+            emit(&text, &rows, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Embed { labels, model, json } => {

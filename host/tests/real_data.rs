@@ -71,7 +71,7 @@ fn every_synthetic_label_is_a_class_of_scannet200_or_nyu40() {
 
 /// corr-bench settings: one pyramid level at `noise_bound` metres, single thread.
 fn one_level(noise_bound: f32) -> sgreg_host::corr_bench::CorrBenchConfig {
-    sgreg_host::corr_bench::CorrBenchConfig { noise_bound, levels: vec![1.0], parallel: false }
+    sgreg_host::corr_bench::CorrBenchConfig::single(noise_bound)
 }
 
 #[test]
@@ -102,6 +102,28 @@ fn the_real_fpfh_set_succeeds_with_a_proven_maximum_clique() {
     let r = sgreg_host::corr_bench::run_set(&file, &config).unwrap();
     assert!(r.success, "RRE {} RTE {}", r.rre_deg, r.rte_m);
     assert!(r.exact, "clique of {} not proven maximum", r.clique_size);
+}
+
+/// Repeated runs of a set answer alike (the run would fail otherwise) and report what one run
+/// reports, bar the times: on a clique-path set (N = 1000, 5 % inliers) and a GNC-path one.
+#[test]
+fn repeated_corr_bench_runs_give_the_single_runs_answer() {
+    let Some(root) = data() else { return };
+    for name in ["se3_N1000_r05.txt", "4dof_N1000_r90.txt"] {
+        let file = root.join("corr-sets").join(name);
+        let once = sgreg_host::corr_bench::run_set(&file, &one_level(0.06)).unwrap();
+        let config = sgreg_host::corr_bench::CorrBenchConfig { repeats: 3, ..one_level(0.06) };
+        let thrice = sgreg_host::corr_bench::run_set(&file, &config).unwrap();
+        let untimed = |r: &sgreg_host::corr_bench::CorrResult| sgreg_host::corr_bench::CorrResult {
+            graph_ms: 0.0,
+            clique_ms: 0.0,
+            gnc_ms: 0.0,
+            total_ms: 0.0,
+            ..r.clone()
+        };
+        assert_eq!(untimed(&once), untimed(&thrice), "{name}");
+        assert!(thrice.clique_ms > 0.0 && thrice.total_ms > 0.0, "{name}: times are measured");
+    }
 }
 
 #[test]

@@ -42,7 +42,7 @@ fn the_solve_at_2000_correspondences_stays_under_16_mb() {
     match std::env::var_os("SGREG_DATA") {
         Some(data) => {
             let dir = std::path::Path::new(&data).join("corr-sets");
-            let config = CorrBenchConfig { noise_bound: 0.06, levels: vec![1.0], parallel: false };
+            let config = CorrBenchConfig::single(0.06);
             let sets: Vec<_> = list_sets(&dir)
                 .expect("the corr-sets folder")
                 .into_iter()
