@@ -4,9 +4,12 @@
 //! report, the compatibility graph and exact maximum clique at the first pyramid level, timed
 //! on their own (on the GNC path the solve does not need them, and `total_ms` excludes them).
 //!
-//! With `repeats` > 1 every set is solved that many times: each time is the median run's, and
-//! every run must give the same answer (transform, path, inliers, cliques) or the set fails as
-//! non-deterministic. The median is less at the mercy of a busy machine than a single run.
+//! With `repeats` > 1 every set is solved that many times. Every run must give the first run's
+//! answer (transform, path, inliers, cliques, search counts); otherwise the bench stops with an
+//! error that names the set, the run and where the answers part. Each time column is its own
+//! median over the runs (the lower middle for an even count, so two runs give the faster one),
+//! so the columns of a row may come from different runs. A busy machine moves the medians less
+//! than a single run's times; later runs also find warm caches, which the first one does not.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -18,7 +21,7 @@ use crate::io::read_corr_set;
 use crate::metrics::{is_success, rre_deg, rte_m, to_f64};
 use crate::pipeline::ms;
 use crate::robust::{
-    HybridConfig, HybridResult, SolvePath, Timing, compatibility_graph, max_clique, solve,
+    Clique, HybridConfig, HybridResult, SolvePath, Timing, compatibility_graph, max_clique, solve,
 };
 
 /// One row of the report.
@@ -36,7 +39,7 @@ pub struct CorrResult {
     pub clique_size: usize,
     /// Whether that clique is proven maximum.
     pub exact: bool,
-    /// Graph build, ms.
+    /// Graph build, ms (the median over the runs, as are the other times).
     pub graph_ms: f64,
     /// Maximum clique, ms.
     pub clique_ms: f64,
@@ -44,6 +47,8 @@ pub struct CorrResult {
     pub gnc_ms: f64,
     /// The whole hybrid solve, ms.
     pub total_ms: f64,
+    /// Runs the times are medians of.
+    pub repeats: usize,
     /// Rotation error, degrees.
     pub rre_deg: f64,
     /// Translation error, metres.
@@ -57,11 +62,11 @@ pub struct CorrResult {
 pub struct CorrBenchConfig {
     /// GNC noise bound and pyramid δ, metres.
     pub noise_bound: f32,
-    /// Extra pyramid levels as multiples of the noise bound (the first level is 1×).
+    /// Pyramid levels as multiples of the noise bound (`[1.0]`: one level at the bound).
     pub levels: Vec<f32>,
     /// Use rayon for graphs.
     pub parallel: bool,
-    /// Runs per set (at least one); times are the median run's.
+    /// Runs per set (at least one); each time is its median over the runs.
     pub repeats: usize,
 }
 
@@ -80,10 +85,31 @@ struct Run {
     total_ms: f64,
 }
 
-/// The median of `values` (the middle one; the lower middle for an even count).
+/// The median of `values`, which are not empty (the middle one; the lower middle for an even
+/// count).
 fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
-    values.get(values.len().saturating_sub(1) / 2).copied().unwrap_or(0.0)
+    values[(values.len() - 1) / 2]
+}
+
+/// What a run answered, as text: the hybrid result without its times, and the clique. Text
+/// rather than `==`, which takes −0.0 for 0.0 and never matches a NaN: Debug prints every
+/// float in its shortest exact form, so equal text means equal bits (bar NaN payloads, which
+/// fail the set's error bounds anyway).
+fn answer(result: &HybridResult, clique: &Clique) -> String {
+    format!("{:?} {clique:?}", HybridResult { timing: Timing::default(), ..result.clone() })
+}
+
+/// Where two answers part: about 80 characters of each from a little before the first byte
+/// that differs (answers run to tens of KB).
+fn first_difference(expected: &str, got: &str) -> String {
+    let at = expected.bytes().zip(got.bytes()).take_while(|(a, b)| a == b).count();
+    let excerpt = |s: &str| {
+        let start = s.floor_char_boundary(at.saturating_sub(20));
+        let end = s.ceil_char_boundary((start + 80).min(s.len()));
+        s[start..end].to_owned()
+    };
+    format!("run 1: …{}… this run: …{}…", excerpt(expected), excerpt(got))
 }
 
 /// The `*.txt` sets of `dir`, sorted by name.
@@ -109,11 +135,12 @@ pub fn run_set(path: &Path, config: &CorrBenchConfig) -> Result<CorrResult> {
         parallel: config.parallel,
         ..HybridConfig::default()
     };
-    let mut runs = Vec::new();
-    let mut first = None;
-    for run in 0..config.repeats.max(1) {
+    let repeats = config.repeats.max(1);
+    let mut runs = Vec::with_capacity(repeats);
+    let mut first: Option<(HybridResult, Clique, String)> = None;
+    for run in 1..=repeats {
         let result = solve(&set.src, &set.reference, &hybrid)
-            .with_context(|| format!("solving {}", path.display()))?;
+            .with_context(|| format!("solving {} (run {run})", path.display()))?;
         let t_graph = Instant::now();
         let graph = compatibility_graph(
             &set.src,
@@ -126,27 +153,19 @@ pub fn run_set(path: &Path, config: &CorrBenchConfig) -> Result<CorrResult> {
         let clique = max_clique(&graph, &[], hybrid.node_limit);
         let clique_ms = ms(t_clique);
         let timing = result.timing;
-        // What the run answered: the Debug text of the result without its times, and of the
-        // clique (equal text, equal bits: Debug prints each float's shortest exact form).
-        let answer = format!(
-            "{:?} {:?}",
-            HybridResult { timing: Timing::default(), ..result.clone() },
-            clique
-        );
-        if let Some((_, _, ref expected)) = first {
-            if &answer != expected {
-                bail!(
-                    "{}: run {} gave another answer than run 1 (not deterministic)",
-                    path.display(),
-                    run + 1
-                );
-            }
-        } else {
-            first = Some((result, clique, answer));
+        let got = answer(&result, &clique);
+        match &first {
+            Some((_, _, expected)) if *expected != got => bail!(
+                "{}: run {run} gave a different answer from run 1 (not deterministic); {}",
+                path.display(),
+                first_difference(expected, &got)
+            ),
+            Some(_) => {}
+            None => first = Some((result, clique, got)),
         }
         runs.push(Run { graph_ms, clique_ms, gnc_ms: timing.gnc_ms, total_ms: timing.total_ms });
     }
-    let Some((result, clique, _)) = first else { bail!("{}: no run", path.display()) };
+    let (result, clique, _) = first.expect("at least one run");
     let median_of = |f: fn(&Run) -> f64| median(runs.iter().map(f).collect());
 
     let estimate = to_f64(&result.transform);
@@ -165,6 +184,7 @@ pub fn run_set(path: &Path, config: &CorrBenchConfig) -> Result<CorrResult> {
         clique_ms: median_of(|r| r.clique_ms),
         gnc_ms: median_of(|r| r.gnc_ms),
         total_ms: median_of(|r| r.total_ms),
+        repeats,
         rre_deg: rre,
         rte_m: rte,
         success: is_success(rre, rte),
@@ -181,6 +201,7 @@ pub fn to_json(results: &[CorrResult]) -> serde_json::Value {
                 "graph_ms": r.graph_ms, "clique_ms": r.clique_ms, "gnc_ms": r.gnc_ms,
                 "total_ms": r.total_ms, "rre_deg": r.rre_deg, "rte_m": r.rte_m,
                 "success": r.success, "inlier_ratio": r.inlier_ratio, "exact": r.exact,
+                "repeats": r.repeats,
             })
         })
         .collect()
@@ -231,12 +252,45 @@ pub fn render(results: &[CorrResult]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sgreg_core::pose::Transform;
 
     #[test]
     fn median_is_the_middle_value_and_the_lower_middle_for_even_counts() {
         assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), 2.0);
         assert_eq!(median(vec![5.5]), 5.5);
-        assert_eq!(median(Vec::new()), 0.0);
+    }
+
+    /// An answer that holds every field of the result but its times, and of the clique.
+    #[test]
+    fn answers_ignore_times_and_tell_every_other_difference() {
+        let result = HybridResult {
+            transform: Transform::identity(),
+            path: SolvePath::Clique,
+            inliers: vec![true, false, true],
+            inlier_ratio: 2.0 / 3.0,
+            clique: vec![0, 2],
+            exact: true,
+            timing: Timing { graph_ms: 1.0, clique_ms: 2.0, gnc_ms: 3.0, total_ms: 6.0 },
+        };
+        let clique = Clique { vertices: vec![0, 2], exact: true, nodes: 5, lower_bound: 2 };
+        let base = answer(&result, &clique);
+        let slower =
+            HybridResult { timing: Timing { total_ms: 60.0, ..result.timing }, ..result.clone() };
+        assert_eq!(answer(&slower, &clique), base, "times are not part of the answer");
+        let mut negative_zero = result.clone();
+        negative_zero.transform.translation.vector.x = -0.0;
+        let mut one_inlier_less = result.clone();
+        one_inlier_less.inliers[2] = false;
+        let gnc = HybridResult { path: SolvePath::Gnc, ..result.clone() };
+        for (what, other) in
+            [("−0.0", &negative_zero), ("an inlier", &one_inlier_less), ("the path", &gnc)]
+        {
+            assert_ne!(answer(other, &clique), base, "{what}");
+        }
+        let more_nodes = Clique { nodes: 6, ..clique.clone() };
+        assert_ne!(answer(&result, &more_nodes), base, "the search's node count");
+        let difference = first_difference(&base, &answer(&gnc, &clique));
+        assert!(difference.contains("Clique") && difference.contains("Gnc"), "{difference}");
     }
 }

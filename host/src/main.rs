@@ -111,9 +111,10 @@ enum Command {
     /// graph / clique / GNC / total milliseconds, RRE, RTE and success (RRE < 5°, RTE < 0.2 m).
     /// Graph and clique are always built and timed for the report; total_ms is the hybrid solve
     /// as it runs (it skips them on the gnc path). Single thread unless --threads says otherwise.
-    /// With --repeat R each set is solved R times: the times are the median run's, and a set
-    /// whose runs give different answers fails (the solve is meant to be bit for bit
-    /// deterministic).
+    /// With --repeat R each set is solved R times and each time column is its own median over
+    /// the runs (the lower middle for even R). Every run must answer as the first did: if one
+    /// does not, corr-bench stops with an error naming the set, the run and where the answers
+    /// part.
     CorrBench {
         /// Folder of sets (format: corr-sets/README.md of the shared data).
         dir: PathBuf,
@@ -129,7 +130,8 @@ enum Command {
         /// Build graphs on this many threads.
         #[arg(long, default_value_t = 1)]
         threads: usize,
-        /// Solve each set this many times; report the median run's times.
+        /// Solve each set this many times (at least 1) and report each time's median; every run
+        /// must give the same answer.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         repeat: u32,
         /// Also write the rows as JSON to this file ("-" for standard output only).
@@ -485,7 +487,7 @@ fn run() -> Result<ExitCode> {
             let mut text = sgreg_host::corr_bench::render(&results);
             if repeat > 1 {
                 text.push_str(&format!(
-                    "times are each set's median of {repeat} runs; every run gave the same answer\n"
+                    "times are each set's medians of {repeat} runs, column by column; every run gave the same answer\n"
                 ));
             }
             emit(&text, &rows, json.as_deref())?;

@@ -69,7 +69,7 @@ fn every_synthetic_label_is_a_class_of_scannet200_or_nyu40() {
     }
 }
 
-/// corr-bench settings: one pyramid level at `noise_bound` metres, single thread.
+/// corr-bench settings: one pyramid level at `noise_bound` metres, single thread, one run.
 fn one_level(noise_bound: f32) -> sgreg_host::corr_bench::CorrBenchConfig {
     sgreg_host::corr_bench::CorrBenchConfig::single(noise_bound)
 }
@@ -109,20 +109,27 @@ fn the_real_fpfh_set_succeeds_with_a_proven_maximum_clique() {
 #[test]
 fn repeated_corr_bench_runs_give_the_single_runs_answer() {
     let Some(root) = data() else { return };
-    for name in ["se3_N1000_r05.txt", "4dof_N1000_r90.txt"] {
+    for (name, path) in [("se3_N1000_r05.txt", "clique"), ("4dof_N1000_r90.txt", "gnc")] {
         let file = root.join("corr-sets").join(name);
         let once = sgreg_host::corr_bench::run_set(&file, &one_level(0.06)).unwrap();
         let config = sgreg_host::corr_bench::CorrBenchConfig { repeats: 3, ..one_level(0.06) };
         let thrice = sgreg_host::corr_bench::run_set(&file, &config).unwrap();
+        assert_eq!((once.path, once.repeats, thrice.repeats), (path, 1, 3), "{name}");
         let untimed = |r: &sgreg_host::corr_bench::CorrResult| sgreg_host::corr_bench::CorrResult {
             graph_ms: 0.0,
             clique_ms: 0.0,
             gnc_ms: 0.0,
             total_ms: 0.0,
+            repeats: 0,
             ..r.clone()
         };
         assert_eq!(untimed(&once), untimed(&thrice), "{name}");
-        assert!(thrice.clique_ms > 0.0 && thrice.total_ms > 0.0, "{name}: times are measured");
+        for r in [&once, &thrice] {
+            assert!(
+                r.graph_ms > 0.0 && r.clique_ms > 0.0 && r.gnc_ms > 0.0 && r.gnc_ms <= r.total_ms,
+                "{name}: every time is measured, GNC within the solve: {r:?}"
+            );
+        }
     }
 }
 
