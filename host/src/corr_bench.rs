@@ -207,7 +207,7 @@ pub fn to_json(results: &[CorrResult]) -> serde_json::Value {
         .collect()
 }
 
-/// A table for a person.
+/// A table for a person, with a footer saying when its times are medians of repeated runs.
 pub fn render(results: &[CorrResult]) -> String {
     use std::fmt::Write;
     let mut out = String::new();
@@ -246,6 +246,13 @@ pub fn render(results: &[CorrResult]) -> String {
         max(|r| r.total_ms),
         results.iter().all(|r| r.exact)
     );
+    let repeats = results.iter().map(|r| r.repeats).max().unwrap_or(1);
+    if repeats > 1 {
+        let _ = writeln!(
+            out,
+            "times are each set's medians of {repeats} runs, column by column; every run gave the same answer"
+        );
+    }
     out
 }
 

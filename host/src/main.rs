@@ -484,13 +484,7 @@ fn run() -> Result<ExitCode> {
             }
             bar.finish_and_clear();
             let rows = sgreg_host::corr_bench::to_json(&results);
-            let mut text = sgreg_host::corr_bench::render(&results);
-            if repeat > 1 {
-                text.push_str(&format!(
-                    "times are each set's medians of {repeat} runs, column by column; every run gave the same answer\n"
-                ));
-            }
-            emit(&text, &rows, json.as_deref())?;
+            emit(&sgreg_host::corr_bench::render(&results), &rows, json.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Embed { labels, model, json } => {

@@ -69,16 +69,11 @@ fn every_synthetic_label_is_a_class_of_scannet200_or_nyu40() {
     }
 }
 
-/// corr-bench settings: one pyramid level at `noise_bound` metres, single thread, one run.
-fn one_level(noise_bound: f32) -> sgreg_host::corr_bench::CorrBenchConfig {
-    sgreg_host::corr_bench::CorrBenchConfig::single(noise_bound)
-}
-
 #[test]
 fn every_synthetic_correspondence_set_succeeds_with_an_exact_clique() {
     let Some(root) = data() else { return };
     let dir = root.join("corr-sets");
-    let config = one_level(0.06);
+    let config = sgreg_host::corr_bench::CorrBenchConfig::single(0.06);
     let files: Vec<_> = sgreg_host::corr_bench::list_sets(&dir)
         .unwrap()
         .into_iter()
@@ -98,7 +93,7 @@ fn every_synthetic_correspondence_set_succeeds_with_an_exact_clique() {
 fn the_real_fpfh_set_succeeds_with_a_proven_maximum_clique() {
     let Some(root) = data() else { return };
     let file = root.join("corr-sets/real_3dmatch_redkitchen_fpfh.txt");
-    let config = one_level(0.1);
+    let config = sgreg_host::corr_bench::CorrBenchConfig::single(0.1);
     let r = sgreg_host::corr_bench::run_set(&file, &config).unwrap();
     assert!(r.success, "RRE {} RTE {}", r.rre_deg, r.rte_m);
     assert!(r.exact, "clique of {} not proven maximum", r.clique_size);
@@ -111,8 +106,15 @@ fn repeated_corr_bench_runs_give_the_single_runs_answer() {
     let Some(root) = data() else { return };
     for (name, path) in [("se3_N1000_r05.txt", "clique"), ("4dof_N1000_r90.txt", "gnc")] {
         let file = root.join("corr-sets").join(name);
-        let once = sgreg_host::corr_bench::run_set(&file, &one_level(0.06)).unwrap();
-        let config = sgreg_host::corr_bench::CorrBenchConfig { repeats: 3, ..one_level(0.06) };
+        let once = sgreg_host::corr_bench::run_set(
+            &file,
+            &sgreg_host::corr_bench::CorrBenchConfig::single(0.06),
+        )
+        .unwrap();
+        let config = sgreg_host::corr_bench::CorrBenchConfig {
+            repeats: 3,
+            ..sgreg_host::corr_bench::CorrBenchConfig::single(0.06)
+        };
         let thrice = sgreg_host::corr_bench::run_set(&file, &config).unwrap();
         assert_eq!((once.path, once.repeats, thrice.repeats), (path, 1, 3), "{name}");
         let untimed = |r: &sgreg_host::corr_bench::CorrResult| sgreg_host::corr_bench::CorrResult {
