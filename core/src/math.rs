@@ -49,13 +49,13 @@ pub fn exp(x: f32) -> f32 {
 /// Lanes of the split sums: wide enough for 256-bit SIMD, summed in a fixed order.
 const LANES: usize = 8;
 
-/// `Σ exp(values_i − shift)`, summed in [`LANES`] fixed partial sums so the loop vectorises
+/// `Σ exp(values_i − shift)`, summed in `LANES` fixed partial sums so the loop vectorises
 /// while the result stays the same on every platform.
 pub fn sum_exp(values: &[f32], shift: f32) -> f32 {
     sum_of(values, |v| exp(v - shift))
 }
 
-/// `Σ term(values_i)` in [`LANES`] fixed partial sums, summed in a fixed order: vectorises, and
+/// `Σ term(values_i)` in `LANES` fixed partial sums, summed in a fixed order: vectorises, and
 /// gives the same bits on every platform (a sequential f32 sum does neither).
 #[inline]
 pub fn sum_of(values: &[f32], term: impl Fn(f32) -> f32) -> f32 {

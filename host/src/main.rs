@@ -150,7 +150,8 @@ enum Command {
         /// Folder with model.safetensors, config.json and tokenizer.json.
         #[arg(long, value_name = "DIR")]
         model: Option<PathBuf>,
-        /// Also write {label: [values]} as JSON to this file ("-" for standard output only).
+        /// Also write the embeddings as JSON, an object of label → list of values, to this file
+        /// ("-" for standard output only).
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
     },

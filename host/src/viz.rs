@@ -5,7 +5,7 @@
 //! - `.ply`: binary little-endian PLY of both clouds in the reference frame after alignment
 //!   (reference blue, source orange), for any point-cloud viewer;
 //! - `.rrd`: a rerun recording (clouds, node boxes, match lines, the aligned source) with the
-//!   `rerun` cargo feature ([`crate::viz_rrd`]).
+//!   `rerun` cargo feature (`crate::viz_rrd`).
 //!
 //! Match lines are green when ground truth says the match is right (node IoU ≥ 0.3, the
 //! metrics' rule), red when wrong, blue without ground truth.

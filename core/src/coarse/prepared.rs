@@ -53,7 +53,7 @@ impl<const N: usize> PreparedGraph<N> {
     }
 
     /// Drops the ceilings of the graph held (as written through [`Self::graph_mut`]) and builds
-    /// its edges and triplets; features are cleared until [`Self::encode`].
+    /// its edges and triplets; features are cleared until `Self::encode`.
     pub fn prepare_in_place(&mut self, classes: &LabelClasses) -> Result<(), CoarseError> {
         self.features.clear();
         self.graph.drop_labels(&classes.ceiling);

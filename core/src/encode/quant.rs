@@ -139,7 +139,7 @@ fn dot_row_64(row: &[u8; MATVEC_INPUTS], inputs: &[i16; MATVEC_INPUTS]) -> i32 {
     lanes.iter().fold(0i32, |s, &v| s.wrapping_add(v))
 }
 
-/// [`matvec_64`] one row at a time with [`dot_row_64`].
+/// [`matvec_64`] one row at a time with `dot_row_64`.
 #[inline(always)]
 pub fn matvec_64_rows(weights: &[u8], x: &PackedInputs, out: &mut [i32]) {
     let inputs: [i16; MATVEC_INPUTS] =

@@ -43,7 +43,7 @@ fn sin_poly(r: f32) -> f32 {
 }
 
 /// `sin(x)` to within 2·10⁻⁶ for |x| ≤ 1000, using only `+ − ×` and rounding: reduction to
-/// [−π, π], folding to [−π/2, π/2] by `sin(r) = sin(±π − r)`, then [`sin_poly`].
+/// [−π, π], folding to [−π/2, π/2] by `sin(r) = sin(±π − r)`, then `sin_poly`.
 pub fn sin(x: f32) -> f32 {
     const PI: f32 = core::f32::consts::PI;
     const HALF_PI: f32 = core::f32::consts::FRAC_PI_2;

@@ -94,7 +94,7 @@ pub const LINEAR_SPAN: f32 = 24.0;
 /// Sinkhorn, then `exp`, then the dustbin cut off: the `m × n` block holds match probabilities
 /// in [0, 1], ready for [`super::mutual_top_k`].
 ///
-/// The iterations are those of [`log_sinkhorn`]. When the scores span at most [`LINEAR_SPAN`]
+/// The iterations are those of [`log_sinkhorn`]. When the scores span at most `LINEAR_SPAN`
 /// they are evaluated as the classical scaling `a = μ / K b`, `b = ν / Kᵀ a` on
 /// `K = exp(S − max S)`: one exponential per entry in all instead of one per entry and half
 /// iteration, the same fixed point, and results that differ from the log domain's only by

@@ -35,7 +35,7 @@ pub struct Grid {
 
 impl Grid {
     /// Buckets `points` into cells of at least `cell` metres (larger when the cloud would need
-    /// more than [`MAX_CELLS`]).
+    /// more than `MAX_CELLS`).
     pub fn new(points: &[Point3<f64>], cell: f64) -> Self {
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
         for p in points {
