@@ -204,6 +204,10 @@ enum Command {
         /// Train the x⁰-only ablation (no triplet attention; m = 0).
         #[arg(long)]
         no_triplets: bool,
+        /// Chance that a training pair has one view cut by a random vertical plane (lower
+        /// overlap); 0, the default, is how the shipped weights were trained.
+        #[arg(long, default_value_t = 0.0, value_name = "P")]
+        crop: f64,
         /// Skip training and quantize this float model (OUT/float-encoder.safetensors of an
         /// earlier run).
         #[arg(long, value_name = "FILE")]
@@ -530,17 +534,26 @@ fn run() -> Result<ExitCode> {
             batch,
             synthetic_pairs,
             no_triplets,
+            crop,
             from,
         } => {
             let data = match data.or_else(|| std::env::var_os("SGREG_DATA").map(PathBuf::from)) {
                 Some(d) => d,
                 None => anyhow::bail!("no data folder: pass --data DIR or set SGREG_DATA"),
             };
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&crop),
+                "--crop is a probability in [0, 1], got {crop}"
+            );
             let config = sgreg_host::model::train::TrainConfig {
                 seed,
                 steps,
                 batch,
                 use_triplets: !no_triplets,
+                augmentation: Some(sgreg_host::model::dataset::Augmentation {
+                    crop,
+                    ..Default::default()
+                }),
                 ..Default::default()
             };
             let job = sgreg_host::model::run::TrainJob {

@@ -9,7 +9,7 @@ use sgreg_host::labels::LabelVocabulary;
 use sgreg_host::learned::{LearnedModel, Resolution};
 use sgreg_host::metrics::{rmse, to_f64};
 use sgreg_host::model::compare::compare;
-use sgreg_host::model::dataset::pair_example;
+use sgreg_host::model::dataset::{Augmentation, CROP_KEEP, pair_example};
 use sgreg_host::model::quantize::quantize;
 use sgreg_host::model::train::{TrainConfig, train};
 use sgreg_host::model::vocab::Vocabulary;
@@ -58,6 +58,72 @@ fn a_trained_model_quantizes_to_int8_that_agrees_with_float() {
     assert!(report.nodes > 50);
     assert!(report.mean_cosine >= 0.99, "{report:?}");
     assert!(report.match_f1() >= 90.0, "{report:?}");
+}
+
+#[test]
+fn a_crop_cuts_one_view_by_a_plane_and_keeps_its_floors_and_true_positives() {
+    let (_, ids) = toy_vocabulary();
+    let pairs = generate(&SynthConfig { seed: 91, pairs: 6, ..Default::default() });
+    let still = Augmentation { drop: 0.0, center_sigma_m: 0.0, extent_jitter: 0.0, crop: 0.0 };
+    let cut = Augmentation { crop: 1.0, ..still };
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for (i, p) in pairs.iter().enumerate() {
+        let example =
+            pair_example(format!("p{i}"), &p.src, &p.reference, &p.t_ref_src, &ids).unwrap();
+        let views =
+            |e: &sgreg_host::model::dataset::PairExample| [e.src.clone(), e.reference.clone()];
+        // Without a crop or drops every node stays, with its label and extent (the centers'
+        // jitter keeps a spread of 1e-6 m).
+        let same = example.augmented(&still, &mut rng).unwrap();
+        for (a, b) in views(&same).iter().zip(views(&example).iter()) {
+            assert_eq!(
+                (&a.ids, &a.labels, &a.extents),
+                (&b.ids, &b.labels, &b.extents),
+                "pair {i}"
+            );
+        }
+        assert_eq!(same.positives, example.positives);
+
+        let cropped = example.augmented(&cut, &mut rng).unwrap();
+        let (before, after) = (views(&example), views(&cropped));
+        let shrunk: Vec<usize> =
+            (0..2).filter(|&s| after[s].ids.len() < before[s].ids.len()).collect();
+        assert_eq!(shrunk.len(), 1, "pair {i}: one view is cut");
+        for side in 0..2 {
+            let (b, a) = (&before[side], &after[side]);
+            // The kept nodes are the view's own, unchanged and in order.
+            let kept: Vec<usize> =
+                a.ids.iter().map(|id| b.ids.iter().position(|x| x == id).unwrap()).collect();
+            assert!(kept.windows(2).all(|w| w[0] < w[1]), "pair {i}: order kept");
+            for (k, &j) in kept.iter().enumerate() {
+                assert_eq!((a.labels[k], a.extents[k]), (b.labels[j], b.extents[j]));
+            }
+            if shrunk.contains(&side) {
+                // The plane keeps 40–80 % of the view (up to one node more, as the plane
+                // passes through a node), and every floor beyond it.
+                let floors = |v: &sgreg_host::model::dataset::GraphExample| {
+                    v.labels.iter().filter(|l| example.classes.floor.contains(l)).count()
+                };
+                assert_eq!(floors(a), floors(b), "pair {i}: floors kept");
+                let n = b.ids.len() as f64;
+                let kept = a.ids.len() as f64;
+                assert!(
+                    kept >= CROP_KEEP.start() * n
+                        && kept <= CROP_KEEP.end() * n + 1.0 + floors(b) as f64,
+                    "pair {i}: kept {kept} of {n} nodes"
+                );
+            }
+        }
+        // Every positive left is one of the pair's, between the same nodes.
+        let id_pair = |e: &sgreg_host::model::dataset::PairExample,
+                       (s, r, _): (usize, usize, f32)| {
+            (e.src.ids[s], e.reference.ids[r])
+        };
+        let true_pairs: Vec<_> = example.positives.iter().map(|&q| id_pair(&example, q)).collect();
+        for &q in &cropped.positives {
+            assert!(true_pairs.contains(&id_pair(&cropped, q)), "pair {i}");
+        }
+    }
 }
 
 #[test]

@@ -117,10 +117,9 @@ impl DenseRegistration {
 pub enum PointFeature {
     /// Fast point feature histograms (33-d).
     Fpfh,
-    /// Spin images (48-d, [`spin`]): the default. On the 59 ScanNet pairs they register 58
-    /// (FPFH 56; on the training scenes alone 46 / 46 against 45 / 46), keep 96.6 % of the
-    /// solver's inliers right (FPFH 93.9 %) and take about a sixth of its time per pair
-    /// (whole-pair medians 38–41 ms against 256 ms, one core, 2026-12-20).
+    /// Spin images (48-d): the default. Chosen on 2026-12-20, when on the training scenes they
+    /// registered 46 / 46 pairs against FPFH's 45 / 46, kept more of the solver's inliers right
+    /// (96.6 % against 93.9 % on all pairs) and took about a sixth of FPFH's time per pair.
     #[default]
     Spin,
 }

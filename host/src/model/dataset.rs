@@ -58,11 +58,19 @@ pub struct Augmentation {
     pub center_sigma_m: f32,
     /// Extents are scaled by a factor uniform in `1 ± extent_jitter`.
     pub extent_jitter: f32,
+    /// Chance that one view (source or reference, even odds) is cut by a random vertical plane:
+    /// the nodes beyond it are dropped, floors excepted, so the pair overlaps less. The plane
+    /// keeps a share of the view's nodes uniform in [`CROP_KEEP`]. 0 draws nothing (the
+    /// shipped weights were trained so).
+    pub crop: f64,
 }
+
+/// Share of a view's nodes a crop keeps (see [`Augmentation::crop`]).
+pub const CROP_KEEP: std::ops::RangeInclusive<f64> = 0.4..=0.8;
 
 impl Default for Augmentation {
     fn default() -> Self {
-        Self { drop: 0.15, center_sigma_m: 0.05, extent_jitter: 0.15 }
+        Self { drop: 0.15, center_sigma_m: 0.05, extent_jitter: 0.15, crop: 0.0 }
     }
 }
 
@@ -75,12 +83,34 @@ impl PairExample {
         let mut maps: [Vec<Option<usize>>; 2] = [Vec::new(), Vec::new()];
         let mut graphs = Box::new([SceneGraph::<NODES>::new(), SceneGraph::<NODES>::new()]);
         let mut examples = Vec::with_capacity(2);
+        // The view cut by a plane, if any: the side, the plane's normal (xy) and its offset.
+        let crop = if augmentation.crop > 0.0 && rng.random_bool(augmentation.crop) {
+            let side = usize::from(rng.random_bool(0.5));
+            let angle = rng.random_range(0.0..std::f32::consts::TAU);
+            let normal = (angle.cos(), angle.sin());
+            let mut along: Vec<f32> = self.graphs[side]
+                .nodes()
+                .iter()
+                .map(|n| n.center.x * normal.0 + n.center.y * normal.1)
+                .collect();
+            along.sort_by(f32::total_cmp);
+            let keep = rng.random_range(CROP_KEEP);
+            let last = ((along.len() as f64 * keep) as usize).min(along.len().saturating_sub(1));
+            along.get(last).map(|&offset| (side, normal, offset))
+        } else {
+            None
+        };
         for side in 0..2 {
             let source = &self.graphs[side];
             for node in source.nodes() {
                 let structural = self.classes.floor.contains(&node.label)
                     || self.classes.wall.contains(&node.label);
-                if !structural && rng.random_bool(augmentation.drop) {
+                let cut = crop.is_some_and(|(s, normal, offset)| {
+                    s == side
+                        && !self.classes.floor.contains(&node.label)
+                        && node.center.x * normal.0 + node.center.y * normal.1 > offset
+                });
+                if cut || (!structural && rng.random_bool(augmentation.drop)) {
                     maps[side].push(None);
                     continue;
                 }
