@@ -84,6 +84,10 @@ fn a_crop_cuts_one_view_by_a_plane_and_keeps_its_floors_and_true_positives() {
         }
         assert_eq!(same.positives, example.positives);
 
+        for bad in [-0.1, 1.5, f64::NAN] {
+            assert!(example.augmented(&Augmentation { crop: bad, ..still }, &mut rng).is_err());
+            assert!(example.augmented(&Augmentation { drop: bad, ..still }, &mut rng).is_err());
+        }
         let cropped = example.augmented(&cut, &mut rng).unwrap();
         let (before, after) = (views(&example), views(&cropped));
         let shrunk: Vec<usize> =
@@ -114,6 +118,25 @@ fn a_crop_cuts_one_view_by_a_plane_and_keeps_its_floors_and_true_positives() {
                 );
             }
         }
+        // The dropped nodes (floors aside) all lie beyond one vertical plane from the kept
+        // ones: some horizontal direction (tried every 0.01°) orders every kept node before
+        // every dropped one.
+        let side = shrunk[0];
+        let kept_ids = &after[side].ids;
+        let floor = |label: u16| example.classes.floor.contains(&label);
+        let (mut kept, mut dropped) = (Vec::new(), Vec::new());
+        for n in example.graphs[side].nodes().iter().filter(|n| !floor(n.label)) {
+            let xy = (n.center.x as f64, n.center.y as f64);
+            if kept_ids.contains(&n.id) { kept.push(xy) } else { dropped.push(xy) }
+        }
+        assert!(!dropped.is_empty(), "pair {i}");
+        let separates = |step: usize| {
+            let angle = step as f64 * std::f64::consts::TAU / 36_000.0;
+            let along = |&(x, y): &(f64, f64)| x * angle.cos() + y * angle.sin();
+            let last_kept = kept.iter().map(along).fold(f64::NEG_INFINITY, f64::max);
+            dropped.iter().map(along).all(|d| d > last_kept - 1e-9)
+        };
+        assert!((0..36_000).any(separates), "pair {i}: no plane parts the kept from the dropped");
         // Every positive left is one of the pair's, between the same nodes.
         let id_pair = |e: &sgreg_host::model::dataset::PairExample,
                        (s, r, _): (usize, usize, f32)| {
@@ -125,6 +148,20 @@ fn a_crop_cuts_one_view_by_a_plane_and_keeps_its_floors_and_true_positives() {
         }
     }
 }
+
+/// The default augmentation (no crop) draws exactly the random numbers it drew when the
+/// shipped weights were trained: any change to its draws changes what `sgreg train` writes, and
+/// the shipped weights would no longer be reproduced.
+#[test]
+fn the_default_augmentation_draws_what_the_shipped_weights_were_trained_with() {
+    let (_, ids) = toy_vocabulary();
+    let p = &generate(&SynthConfig { seed: 91, pairs: 1, ..Default::default() })[0];
+    let example = pair_example("p".into(), &p.src, &p.reference, &p.t_ref_src, &ids).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    example.augmented(&Augmentation::default(), &mut rng).unwrap();
+    assert_eq!(rng.random::<u64>(), GOLDEN_NEXT_DRAW);
+}
+const GOLDEN_NEXT_DRAW: u64 = 14_360_425_940_179_841_068;
 
 #[test]
 fn scene_labels_resolve_to_the_table_by_documented_rules() {

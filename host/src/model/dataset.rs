@@ -60,8 +60,9 @@ pub struct Augmentation {
     pub extent_jitter: f32,
     /// Chance that one view (source or reference, even odds) is cut by a random vertical plane:
     /// the nodes beyond it are dropped, floors excepted, so the pair overlaps less. The plane
-    /// keeps a share of the view's nodes uniform in [`CROP_KEEP`]. 0 draws nothing (the
-    /// shipped weights were trained so).
+    /// passes through the node at a share of the view uniform in [`CROP_KEEP`] (in the order
+    /// along its normal), so it keeps that share plus one node, and the floors beyond it. 0
+    /// draws nothing (the shipped weights were trained so; a test pins the draws).
     pub crop: f64,
 }
 
@@ -79,6 +80,12 @@ impl PairExample {
     /// by the core, positives remapped.
     pub fn augmented(&self, augmentation: &Augmentation, rng: &mut impl rand::Rng) -> Result<Self> {
         use rand_distr::{Distribution, Normal};
+        for (name, chance) in [("drop", augmentation.drop), ("crop", augmentation.crop)] {
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&chance),
+                "augmentation {name}: {chance} is not a probability"
+            );
+        }
         let noise = Normal::new(0.0f32, augmentation.center_sigma_m.max(1e-6))?;
         let mut maps: [Vec<Option<usize>>; 2] = [Vec::new(), Vec::new()];
         let mut graphs = Box::new([SceneGraph::<NODES>::new(), SceneGraph::<NODES>::new()]);
