@@ -541,19 +541,15 @@ fn run() -> Result<ExitCode> {
                 Some(d) => d,
                 None => anyhow::bail!("no data folder: pass --data DIR or set SGREG_DATA"),
             };
-            anyhow::ensure!(
-                (0.0..=1.0).contains(&crop),
-                "--crop is a probability in [0, 1], got {crop}"
-            );
+            let augmentation =
+                sgreg_host::model::dataset::Augmentation { crop, ..Default::default() };
+            augmentation.check().context("--crop")?;
             let config = sgreg_host::model::train::TrainConfig {
                 seed,
                 steps,
                 batch,
                 use_triplets: !no_triplets,
-                augmentation: Some(sgreg_host::model::dataset::Augmentation {
-                    crop,
-                    ..Default::default()
-                }),
+                augmentation: Some(augmentation),
                 ..Default::default()
             };
             let job = sgreg_host::model::run::TrainJob {

@@ -9,7 +9,9 @@ use sgreg_host::labels::LabelVocabulary;
 use sgreg_host::learned::{LearnedModel, Resolution};
 use sgreg_host::metrics::{rmse, to_f64};
 use sgreg_host::model::compare::compare;
-use sgreg_host::model::dataset::{Augmentation, CROP_KEEP, pair_example};
+use sgreg_host::model::dataset::{
+    Augmentation, CROP_KEEP, GraphExample, PairExample, pair_example,
+};
 use sgreg_host::model::quantize::quantize;
 use sgreg_host::model::train::{TrainConfig, train};
 use sgreg_host::model::vocab::Vocabulary;
@@ -70,8 +72,7 @@ fn a_crop_cuts_one_view_by_a_plane_and_keeps_its_floors_and_true_positives() {
     for (i, p) in pairs.iter().enumerate() {
         let example =
             pair_example(format!("p{i}"), &p.src, &p.reference, &p.t_ref_src, &ids).unwrap();
-        let views =
-            |e: &sgreg_host::model::dataset::PairExample| [e.src.clone(), e.reference.clone()];
+        let views = |e: &PairExample| [e.src.clone(), e.reference.clone()];
         // Without a crop or drops every node stays, with its label and extent (the centers'
         // jitter keeps a spread of 1e-6 m).
         let same = example.augmented(&still, &mut rng).unwrap();
@@ -105,7 +106,7 @@ fn a_crop_cuts_one_view_by_a_plane_and_keeps_its_floors_and_true_positives() {
             if shrunk.contains(&side) {
                 // The plane keeps 40–80 % of the view (up to one node more, as the plane
                 // passes through a node), and every floor beyond it.
-                let floors = |v: &sgreg_host::model::dataset::GraphExample| {
+                let floors = |v: &GraphExample| {
                     v.labels.iter().filter(|l| example.classes.floor.contains(l)).count()
                 };
                 assert_eq!(floors(a), floors(b), "pair {i}: floors kept");
@@ -138,10 +139,8 @@ fn a_crop_cuts_one_view_by_a_plane_and_keeps_its_floors_and_true_positives() {
         };
         assert!((0..36_000).any(separates), "pair {i}: no plane parts the kept from the dropped");
         // Every positive left is one of the pair's, between the same nodes.
-        let id_pair = |e: &sgreg_host::model::dataset::PairExample,
-                       (s, r, _): (usize, usize, f32)| {
-            (e.src.ids[s], e.reference.ids[r])
-        };
+        let id_pair =
+            |e: &PairExample, (s, r, _): (usize, usize, f32)| (e.src.ids[s], e.reference.ids[r]);
         let true_pairs: Vec<_> = example.positives.iter().map(|&q| id_pair(&example, q)).collect();
         for &q in &cropped.positives {
             assert!(true_pairs.contains(&id_pair(&cropped, q)), "pair {i}");

@@ -69,6 +69,20 @@ pub struct Augmentation {
 /// Share of a view's nodes a crop keeps (see [`Augmentation::crop`]).
 pub const CROP_KEEP: std::ops::RangeInclusive<f64> = 0.4..=0.8;
 
+impl Augmentation {
+    /// An error unless `drop` and `crop` are probabilities (`sgreg train` checks before it loads
+    /// any data; [`PairExample::augmented`] checks again, since a bad chance would panic there).
+    pub fn check(&self) -> Result<()> {
+        for (name, chance) in [("drop", self.drop), ("crop", self.crop)] {
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&chance),
+                "augmentation {name}: {chance} is not a probability in [0, 1]"
+            );
+        }
+        Ok(())
+    }
+}
+
 impl Default for Augmentation {
     fn default() -> Self {
         Self { drop: 0.15, center_sigma_m: 0.05, extent_jitter: 0.15, crop: 0.0 }
@@ -80,12 +94,7 @@ impl PairExample {
     /// by the core, positives remapped.
     pub fn augmented(&self, augmentation: &Augmentation, rng: &mut impl rand::Rng) -> Result<Self> {
         use rand_distr::{Distribution, Normal};
-        for (name, chance) in [("drop", augmentation.drop), ("crop", augmentation.crop)] {
-            anyhow::ensure!(
-                (0.0..=1.0).contains(&chance),
-                "augmentation {name}: {chance} is not a probability"
-            );
-        }
+        augmentation.check()?;
         let noise = Normal::new(0.0f32, augmentation.center_sigma_m.max(1e-6))?;
         let mut maps: [Vec<Option<usize>>; 2] = [Vec::new(), Vec::new()];
         let mut graphs = Box::new([SceneGraph::<NODES>::new(), SceneGraph::<NODES>::new()]);
@@ -95,11 +104,8 @@ impl PairExample {
             let side = usize::from(rng.random_bool(0.5));
             let angle = rng.random_range(0.0..std::f32::consts::TAU);
             let normal = (angle.cos(), angle.sin());
-            let mut along: Vec<f32> = self.graphs[side]
-                .nodes()
-                .iter()
-                .map(|n| n.center.x * normal.0 + n.center.y * normal.1)
-                .collect();
+            let mut along: Vec<f32> =
+                self.graphs[side].nodes().iter().map(|n| along_normal(n, normal)).collect();
             along.sort_by(f32::total_cmp);
             let keep = rng.random_range(CROP_KEEP);
             let last = ((along.len() as f64 * keep) as usize).min(along.len().saturating_sub(1));
@@ -110,12 +116,10 @@ impl PairExample {
         for side in 0..2 {
             let source = &self.graphs[side];
             for node in source.nodes() {
-                let structural = self.classes.floor.contains(&node.label)
-                    || self.classes.wall.contains(&node.label);
+                let floor = self.classes.floor.contains(&node.label);
+                let structural = floor || self.classes.wall.contains(&node.label);
                 let cut = crop.is_some_and(|(s, normal, offset)| {
-                    s == side
-                        && !self.classes.floor.contains(&node.label)
-                        && node.center.x * normal.0 + node.center.y * normal.1 > offset
+                    s == side && !floor && along_normal(node, normal) > offset
                 });
                 if cut || (!structural && rng.random_bool(augmentation.drop)) {
                     maps[side].push(None);
@@ -157,6 +161,11 @@ impl PairExample {
             classes: self.classes.clone(),
         })
     }
+}
+
+/// A node's center along a horizontal unit `normal` (x, y), metres.
+fn along_normal(node: &sgreg_core::graph::Node, normal: (f32, f32)) -> f32 {
+    node.center.x * normal.0 + node.center.y * normal.1
 }
 
 /// The core graph of `scene` with ceilings dropped, and its triplets.

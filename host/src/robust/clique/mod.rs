@@ -146,8 +146,3 @@ fn full_set(n: usize) -> Vec<u64> {
 fn count(bits: &[u64]) -> usize {
     bits.iter().map(|w| w.count_ones() as usize).sum()
 }
-
-/// Vertices in both `a` and `b`.
-fn count_and(a: &[u64], b: &[u64]) -> usize {
-    a.iter().zip(b).map(|(x, y)| (x & y).count_ones() as usize).sum()
-}

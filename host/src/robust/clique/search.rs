@@ -4,12 +4,12 @@
 use super::super::bitgraph::{BitGraph, ones};
 use super::colour::{colour, colours_reach};
 use super::order::degeneracy;
-use super::{count, count_and, full_set};
+use super::{count, full_set};
 
 /// Branch-and-bound state.
 pub(super) struct Search {
     /// Size to beat.
-    pub(super) best_len: usize,
+    best_len: usize,
     /// The largest clique found so far that beats the lower bound.
     pub(super) found: Option<Vec<usize>>,
     /// Search nodes expanded.
@@ -242,4 +242,9 @@ impl Search {
         }
         clique.truncate(depth);
     }
+}
+
+/// Vertices in both `a` and `b`.
+fn count_and(a: &[u64], b: &[u64]) -> usize {
+    a.iter().zip(b).map(|(x, y)| (x & y).count_ones() as usize).sum()
 }
